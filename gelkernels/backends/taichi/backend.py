@@ -1,0 +1,77 @@
+"""Taichi backend: device arrays, compiled kernels (cached per law), launches."""
+import os
+
+import numpy as np
+import taichi as ti
+
+from . import point_law
+from .loads_kernel import assemble_surface_loads
+from .shell_kernel import make_shell_kernel
+from .thickness import make_thickness_integral
+
+LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law}
+_STATE = {"arch": None}
+
+
+def _init(device, threads):
+    arch = {"cpu": ti.cpu, "cuda": ti.cuda}[device]
+    if _STATE["arch"] == device:
+        return
+    if _STATE["arch"] is not None:
+        raise RuntimeError(f"taichi is already initialised on {_STATE['arch']!r} in this process; "
+                           f"it cannot switch to {device!r} (start a new process)")
+    kw = {}
+    if device == "cpu" and threads:
+        kw["cpu_max_num_threads"] = int(threads)
+    ti.init(arch=arch, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
+            log_level=os.environ.get("GELSHELL_TAICHI_LOG", "warn"), **kw)
+    if device == "cuda" and ti.lang.impl.current_cfg().arch != ti.cuda:
+        raise RuntimeError("taichi: no CUDA device available")
+    _STATE["arch"] = device
+
+
+class TaichiBackend:
+    """Float64 Taichi kernels on `device` ('cpu' uses all cores unless `threads` is given)."""
+
+    name = "taichi"
+
+    def __init__(self, device="cpu", threads=None):
+        _init(device, threads)
+        self.device = device
+        self.version = ti.__version__ if isinstance(ti.__version__, str) else ".".join(map(str, ti.__version__))
+        self._shell = {}
+
+    def array(self, a):
+        a = np.ascontiguousarray(a)
+        dtype = ti.i32 if a.dtype.kind in "iu" else ti.f64
+        arr = ti.ndarray(dtype=dtype, shape=a.shape)
+        arr.from_numpy(a.astype(np.int32 if dtype == ti.i32 else np.float64))
+        return arr
+
+    def zeros(self, n):
+        arr = ti.ndarray(dtype=ti.f64, shape=(n,))
+        arr.fill(0.0)
+        return arr
+
+    def assign(self, arr, a):
+        arr.from_numpy(np.ascontiguousarray(a, dtype=np.float64))
+
+    def clear(self, arr):
+        arr.fill(0.0)
+
+    def numpy(self, arr):
+        return arr.to_numpy()
+
+    def shell_kernel(self, law):
+        if law not in self._shell:
+            self._shell[law] = make_shell_kernel(make_thickness_integral(LAWS[law]))
+        return self._shell[law]
+
+    def loads_kernel(self):
+        return assemble_surface_loads
+
+    def launch(self, kernel, dim, args):
+        kernel(*args)
+
+    def synchronize(self):
+        ti.sync()

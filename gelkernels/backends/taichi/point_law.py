@@ -1,0 +1,87 @@
+"""Point laws psi(g, G_hat, phi) per unit dry volume (FORMULATION F4), Taichi.
+
+Each law takes the current metric g = (g11, g22, g12) at a thickness point, the
+dry reference metric G = (G11, G22, G12) at the same point, the polymer volume
+fraction phi and a parameter vector, and returns the packed derivatives
+(row 0: d psi / d(g11, g22, g12, phi); rows 1..4: the Hessian).  g12 is one
+independent scalar (the tensor component g_12 = g_21), so d psi/d g12 = S^12.
+"""
+import taichi as ti
+
+from .types import f64, mat33, mat54, vec3, vec4
+
+
+@ti.func
+def contravariant(G: vec3) -> vec3:
+    """Inverse metric (G^11, G^22, G^12) of the symmetric 2x2 metric G."""
+    det = G[0] * G[1] - G[2] * G[2]
+    return vec3(G[1] / det, G[0] / det, -G[2] / det)
+
+
+@ti.func
+def svk_voigt(Gi: vec3, lam: f64, mu: f64) -> mat33:
+    """Plane-stress isotropic tensor C^{abcd} = lam G^ab G^cd + mu (G^ac G^bd + G^ad G^bc)
+    in the scalar ordering (11, 22, 12) with the multiplicity of the 12 entries folded in."""
+    g11, g22, g12 = Gi[0], Gi[1], Gi[2]
+    D = mat33(0.0)
+    D[0, 0] = lam * g11 * g11 + 2.0 * mu * g11 * g11
+    D[1, 1] = lam * g22 * g22 + 2.0 * mu * g22 * g22
+    D[0, 1] = lam * g11 * g22 + 2.0 * mu * g12 * g12
+    D[0, 2] = 2.0 * (lam * g11 * g12 + 2.0 * mu * g11 * g12)
+    D[1, 2] = 2.0 * (lam * g22 * g12 + 2.0 * mu * g22 * g12)
+    D[2, 2] = 4.0 * (lam * g12 * g12 + mu * (g11 * g22 + g12 * g12))
+    D[1, 0] = D[0, 1]
+    D[2, 0] = D[0, 2]
+    D[2, 1] = D[1, 2]
+    return D
+
+
+@ti.func
+def svk_law(g: vec3, G: vec3, phi: f64, prm: vec4) -> mat54:
+    """Saint Venant-Kirchhoff: psi = 1/2 E:C:E, E = (g - G)/2, prm = (E, nu, -, -).
+
+    Independent of phi (a purely mechanical law for the classical benchmarks)."""
+    E, nu = prm[0], prm[1]
+    lam = E * nu / (1.0 - nu * nu)
+    mu = 0.5 * E / (1.0 + nu)
+    D = svk_voigt(contravariant(G), lam, mu)
+    strain = 0.5 * (g - G)
+    grad = 0.5 * (D @ strain)
+    out = mat54(0.0)
+    for i in ti.static(range(3)):
+        out[0, i] = grad[i]
+        for j in ti.static(range(3)):
+            out[1 + i, j] = 0.25 * D[i, j]
+    return out
+
+
+@ti.func
+def neo_hookean_law(g: vec3, G: vec3, phi: f64, prm: vec4) -> mat54:
+    """Incompressible neo-Hookean from the dry state (FORMULATION F4), prm = (G_shear, -, -, -):
+    psi = G/2 (G^ab g_ab + C33 - 3 + 2 ln phi),  C33 = det G / (phi^2 det g)."""
+    mu = prm[0]
+    Gi = contravariant(G)
+    detg = g[0] * g[1] - g[2] * g[2]
+    c33 = (G[0] * G[1] - G[2] * G[2]) / (phi * phi * detg)
+    # y = (g11, g22, g12, phi); derivatives of det g
+    dd = vec4(g[1], g[0], -2.0 * g[2], 0.0)
+    dc = -c33 / detg * dd
+    dc[3] = -2.0 * c33 / phi
+    out = mat54(0.0)
+    out[0, 0] = 0.5 * mu * (Gi[0] + dc[0])
+    out[0, 1] = 0.5 * mu * (Gi[1] + dc[1])
+    out[0, 2] = 0.5 * mu * (2.0 * Gi[2] + dc[2])
+    out[0, 3] = 0.5 * mu * (dc[3] + 2.0 / phi)
+    for i in ti.static(range(4)):
+        for j in ti.static(range(4)):
+            out[1 + i, j] = 0.5 * mu * 2.0 * c33 / (detg * detg) * dd[i] * dd[j]
+    # - C33/det g * d2(det g): d2 det/dg11 dg22 = 1, d2 det/dg12^2 = -2
+    out[1, 1] += -0.5 * mu * c33 / detg
+    out[2, 0] += -0.5 * mu * c33 / detg
+    out[3, 2] += 0.5 * mu * 2.0 * c33 / detg
+    # phi couplings: d2C33/dg dphi = 2 C33 dd/(phi det g), d2C33/dphi2 = 6 C33/phi^2
+    for i in ti.static(range(3)):
+        out[1 + i, 3] += 0.5 * mu * 2.0 * c33 * dd[i] / (phi * detg)
+        out[4, i] += 0.5 * mu * 2.0 * c33 * dd[i] / (phi * detg)
+    out[4, 3] += 0.5 * mu * (6.0 * c33 / (phi * phi) - 2.0 / (phi * phi))
+    return out

@@ -1,0 +1,58 @@
+"""Warp backend: device arrays, compiled kernels (cached per law), launches."""
+import numpy as np
+import warp as wp
+
+from . import point_law
+from .loads_kernel import assemble_surface_loads
+from .shell_kernel import make_shell_kernel
+from .thickness import make_thickness_integral
+
+LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law}
+_KERNELS = {}
+
+
+class WarpBackend:
+    """Float64 Warp kernels on `device` ('cpu' runs kernels on one thread, 'cuda' or 'cuda:N')."""
+
+    name = "warp"
+
+    def __init__(self, device="cpu", threads=None):
+        wp.config.quiet = True
+        wp.init()
+        if device.startswith("cuda") and not wp.is_cuda_available():
+            raise RuntimeError("warp: no CUDA device available")
+        self.device = device
+        self._wdev = wp.get_device("cuda:0" if device == "cuda" else device)
+        self.version = wp.config.version
+
+    def array(self, a):
+        a = np.ascontiguousarray(a)
+        if a.dtype.kind in "iu":
+            return wp.array(a.astype(np.int32), dtype=wp.int32, device=self._wdev)
+        return wp.array(a.astype(np.float64), dtype=wp.float64, device=self._wdev)
+
+    def zeros(self, n):
+        return wp.zeros(n, dtype=wp.float64, device=self._wdev)
+
+    def assign(self, arr, a):
+        arr.assign(np.ascontiguousarray(a, dtype=np.float64))
+
+    def clear(self, arr):
+        arr.zero_()
+
+    def numpy(self, arr):
+        return arr.numpy().copy()  # on the CPU .numpy() is a view of the device buffer
+
+    def shell_kernel(self, law):
+        if law not in _KERNELS:
+            _KERNELS[law] = make_shell_kernel(make_thickness_integral(LAWS[law]))
+        return _KERNELS[law]
+
+    def loads_kernel(self):
+        return assemble_surface_loads
+
+    def launch(self, kernel, dim, args):
+        wp.launch(kernel, dim=dim, inputs=args, device=self._wdev)
+
+    def synchronize(self):
+        wp.synchronize_device(self._wdev)

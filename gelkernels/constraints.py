@@ -1,0 +1,113 @@
+"""Displacement constraints as a map from full to reduced dofs (FORMULATION F8).
+
+Every full dof is free (its own reduced dof), fixed/prescribed (-1), or tied to a master
+dof (same reduced dof: u_slave = u_master, used for zero-slope symmetry rows).  The
+reduced tangent is K_red = T^T K T for the 0/1 matrix T; on the fixed pattern this is a
+precomputed scatter of the full CSR data (np.bincount), not a sparse product.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass
+class Constraints:
+    """Fixed dofs (with prescribed values relative to the initial position) and ties."""
+
+    ndof: int
+    fixed: dict = field(default_factory=dict)   # dof -> prescribed displacement (scale at load factor 1)
+    ties: dict = field(default_factory=dict)    # slave dof -> master dof
+
+    def fix(self, dofs, value=0.0):
+        """Fix dofs to a prescribed displacement `value` (scalar or per dof)."""
+        dofs = np.atleast_1d(np.asarray(dofs, dtype=np.int64))
+        vals = np.broadcast_to(np.asarray(value, dtype=float), dofs.shape)
+        for d, v in zip(dofs.tolist(), vals.tolist()):
+            if not 0 <= d < self.ndof:
+                raise ValueError(f"constraint dof {d} outside 0..{self.ndof - 1}")
+            self.fixed[d] = v
+            self.ties.pop(d, None)
+
+    def tie(self, slaves, masters):
+        """Tie u[slave] = u[master] for each pair."""
+        for s, m in zip(np.atleast_1d(slaves).tolist(), np.atleast_1d(masters).tolist()):
+            if s == m:
+                continue
+            if s in self.fixed:
+                continue
+            self.ties[int(s)] = int(m)
+
+    def reduction(self):
+        """Full-to-reduced dof map (int64, -1 for fixed dofs)."""
+        master = np.arange(self.ndof)
+        for s, m in self.ties.items():
+            master[s] = m
+        # follow chains of ties
+        for _ in range(8):
+            nxt = master[master]
+            if np.array_equal(nxt, master):
+                break
+            master = nxt
+        fixed = np.zeros(self.ndof, dtype=bool)
+        if self.fixed:
+            fixed[np.fromiter(self.fixed.keys(), dtype=np.int64)] = True
+        fixed |= fixed[master]
+        independent = (master == np.arange(self.ndof)) & ~fixed
+        red_of_master = -np.ones(self.ndof, dtype=np.int64)
+        red_of_master[independent] = np.arange(independent.sum())
+        red = red_of_master[master]
+        red[fixed] = -1
+        return red
+
+    def prescribed(self):
+        """(dofs, values) of the fixed dofs."""
+        d = np.fromiter(self.fixed.keys(), dtype=np.int64, count=len(self.fixed))
+        v = np.fromiter(self.fixed.values(), dtype=float, count=len(self.fixed))
+        return d, v
+
+
+class ReducedSystem:
+    """Scatter maps from the full pattern to the reduced (free) system, built once."""
+
+    def __init__(self, pattern, red):
+        self.red = red
+        self.n = int(red.max()) + 1 if red.size and red.max() >= 0 else 0
+        rows = np.repeat(np.arange(pattern.ndof), np.diff(pattern.rowptr))
+        cols = pattern.indices.astype(np.int64)
+        rr, rc = red[rows], red[cols]
+        keep = (rr >= 0) & (rc >= 0)
+        self.src = np.nonzero(keep)[0]
+        keys = rr[keep] * self.n + rc[keep]
+        ukeys, self.target = np.unique(keys, return_inverse=True)
+        self.nnz = len(ukeys)
+        r = ukeys // self.n
+        self.indices = (ukeys % self.n).astype(np.int32)
+        self.indptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.add.at(self.indptr, r + 1, 1)
+        self.indptr = np.cumsum(self.indptr).astype(np.int32)
+        self.one_to_one = len(self.src) == self.nnz
+        if self.one_to_one:
+            order = np.empty(self.nnz, dtype=np.int64)
+            order[self.target] = self.src
+            self.gather = order
+        self.free_full = np.nonzero(red >= 0)[0]
+        self.free_red = red[self.free_full]
+
+    def matrix(self, full_data):
+        """Reduced CSR tangent from the full CSR data."""
+        if self.one_to_one:
+            data = full_data[self.gather]
+        else:
+            data = np.bincount(self.target, weights=full_data[self.src], minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+    def vector(self, full):
+        """Reduced residual: sum of the full entries onto their reduced dof."""
+        return np.bincount(self.free_red, weights=full[self.free_full], minlength=self.n)
+
+    def expand(self, du_red):
+        """Full increment from a reduced one (fixed dofs get 0)."""
+        out = np.zeros(self.red.shape[0])
+        out[self.free_full] = du_red[self.free_red]
+        return out

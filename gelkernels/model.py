@@ -1,0 +1,131 @@
+"""A single-patch Kirchhoff-Love shell model: discretisation, material, loads, constraints,
+backend (DESIGN: data path).  Solvers (solvers/) drive it through `residual`.
+"""
+import numpy as np
+
+from .assembly import ShellAssembler
+from .backends import get_backend
+from .constraints import Constraints, ReducedSystem
+from .discretization import discretize
+from .edge_loads import EdgeForce, EdgeMoment
+from .nurbs.element_data import side_dofs
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _components(components):
+    comps = [_AXES.get(c) for c in components]
+    if not components or None in comps:
+        raise ValueError(f"components must be letters from 'xyz', got {components!r}")
+    return comps
+
+
+class ShellModel:
+    """Kirchhoff-Love shell on one NURBS patch with a fixed-phi point law (F2, F4, F6, F8).
+
+    Loads scale with the load factor lf of the solver: follower pressure, dead body force per
+    unit initial area, dead point forces, edge tractions and edge moments, and prescribed
+    displacements of constrained dofs."""
+
+    def __init__(self, surface, material, section, backend=None, device=None, ngauss=None, threads=None):
+        self.surface, self.material, self.section = surface, material, section
+        self.disc = discretize(surface, ngauss)
+        self.backend = get_backend(backend, device, threads)
+        self.assembler = ShellAssembler(self.disc, material, section, self.backend)
+        self.constraints = Constraints(self.disc.ndof)
+        self.pressure = 0.0
+        self.body_force = np.zeros(3)
+        self.point_forces = np.zeros(self.disc.ndof)
+        self.edge_loads = []
+        self._reduced = None
+
+    # --- boundary conditions (F8) -------------------------------------------------
+    def _side(self, side, layer=0):
+        if side not in ("u0", "u1", "v0", "v1"):
+            raise ValueError(f"side must be one of u0, u1, v0, v1, got {side!r}")
+        return np.asarray(side_dofs(self.surface, side, layer), dtype=np.int64)
+
+    def fix_nodes(self, nodes, components="xyz", value=0.0):
+        """Fix (or prescribe, `value` per component at load factor 1) control-point components."""
+        nodes = np.atleast_1d(np.asarray(nodes, dtype=np.int64))
+        vals = np.broadcast_to(np.asarray(value, dtype=float), (len(components),))
+        for c, v in zip(_components(components), vals):
+            self.constraints.fix(3 * nodes + c, v)
+        self._reduced = None
+
+    def fix(self, side, components="xyz", layer=0, value=0.0):
+        """Fix components of the `layer`-th control-point row of a side."""
+        self.fix_nodes(self._side(side, layer), components, value)
+
+    def clamp(self, side):
+        """Clamped edge: the first two rows of control points fixed in all components."""
+        self.fix(side, "xyz", 0)
+        self.fix(side, "xyz", 1)
+
+    def symmetry(self, side, normal):
+        """Symmetry plane with normal `normal` ('x', 'y' or 'z') through a side: the normal
+        component of the edge row is fixed and the first interior row is tied to it in the
+        two other components (zero slope across the plane)."""
+        k = _components(normal)[0]
+        edge, inner = self._side(side, 0), self._side(side, 1)
+        self.fix_nodes(edge, normal)
+        for c in range(3):
+            if c != k:
+                self.constraints.tie(3 * inner + c, 3 * edge + c)
+        self._reduced = None
+
+    # --- loads (F6) ---------------------------------------------------------------
+    def add_pressure(self, p):
+        """Follower pressure p [MPa] on the current surface, along a_1 x a_2."""
+        self.pressure += float(p)
+
+    def add_body_force(self, f):
+        """Dead force per unit initial area [N/mm^2] (e.g. gravity)."""
+        self.body_force = self.body_force + np.asarray(f, dtype=float)
+
+    def add_point_force(self, node, force):
+        """Dead force [N] at a control point."""
+        self.point_forces[3 * int(node): 3 * int(node) + 3] += np.asarray(force, dtype=float)
+
+    def add_edge_force(self, side, force):
+        """Dead traction [N/mm] per unit initial length on a side."""
+        self._side(side)
+        self.edge_loads.append(EdgeForce(self.disc, side, force))
+
+    def add_edge_moment(self, side, axis, moment):
+        """Moment [N mm/mm] per unit initial length on a side about a fixed axis."""
+        self._side(side)
+        self.edge_loads.append(EdgeMoment(self.disc, side, axis, moment))
+
+    # --- evaluation ---------------------------------------------------------------
+    @property
+    def reduced(self):
+        """Full-to-free dof reduction (rebuilt only when constraints change)."""
+        if self._reduced is None:
+            self._reduced = ReducedSystem(self.disc.pattern, self.constraints.reduction())
+        return self._reduced
+
+    def apply_prescribed(self, x, lf):
+        """Set the constrained components of x (n_cp, 3) to X + lf * prescribed value."""
+        d, v = self.constraints.prescribed()
+        xf = x.reshape(-1)
+        xf[d] = self.disc.X.reshape(-1)[d] + lf * v
+        return x
+
+    def external_force(self, lf):
+        """Dead external forces that do not depend on the state (point forces), full vector."""
+        return lf * self.point_forces
+
+    def residual(self, x, lf=1.0, want_K=True):
+        """Full residual R = F_int - F_ext and tangent CSR data at control points x, load factor lf."""
+        R, K = self.assembler.assemble(x, lf * self.pressure, lf * self.body_force, want_K)
+        R -= self.external_force(lf)
+        for load in self.edge_loads:
+            load.add(x, lf, R, K)
+        return R, K
+
+    def info(self):
+        """Backend, device and versions, for results files and logs."""
+        return {"backend": self.backend.name, "device": self.backend.device,
+                "backend_version": str(self.backend.version),
+                "n_elements": int(self.disc.n_elements), "n_dofs": int(self.disc.ndof)}

@@ -1,0 +1,116 @@
+"""Linear solvers for the Newton systems, selectable by name (DESIGN: linear solvers).
+
+- "direct": scipy sparse direct.  UMFPACK (scikit-umfpack) when installed, which keeps the
+  symbolic factorisation across calls on the fixed pattern; otherwise SuperLU
+  (scipy.sparse.linalg.splu), whose API cannot reuse a symbolic factorisation.
+- "amg": pyamg smoothed aggregation with the rigid-body near-nullspace (translations and
+  rotations about the current control points) as the preconditioner of scipy GMRES.
+"""
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+try:  # optional fast path
+    import scikits.umfpack as _umfpack  # type: ignore
+except ImportError:  # pragma: no cover - depends on the environment
+    _umfpack = None
+
+
+class LinearSolverError(RuntimeError):
+    """A linear solve failed (singular matrix, Krylov method did not converge)."""
+
+
+class DirectSolver:
+    """Sparse LU; reuses the symbolic analysis when the pattern is unchanged (UMFPACK)."""
+
+    name = "direct"
+
+    def __init__(self):
+        self._ctx = None
+        self._pattern = None
+        self.stats = {"solves": 0}
+
+    @property
+    def method(self):
+        return "umfpack" if _umfpack is not None else "superlu"
+
+    def solve(self, K, b, near_nullspace=None):
+        K = sp.csc_matrix(K)
+        self.stats["solves"] += 1
+        if _umfpack is not None:
+            key = (K.shape, K.nnz, hash(K.indices.tobytes()))
+            if self._pattern != key:
+                self._ctx = _umfpack.UmfpackContext("di")
+                self._ctx.symbolic(K)
+                self._pattern = key
+            self._ctx.numeric(K)
+            x = self._ctx.solve(_umfpack.UMFPACK_A, K, b, autoTranspose=True)
+        else:
+            try:
+                lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A")
+            except RuntimeError as exc:
+                raise LinearSolverError(f"direct solver: {exc}") from exc
+            x = lu.solve(b)
+        if not np.all(np.isfinite(x)):
+            raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
+        return x
+
+
+class AMGKrylovSolver:
+    """GMRES preconditioned by pyamg smoothed aggregation (rigid-body modes as near-nullspace)."""
+
+    name = "amg"
+
+    def __init__(self, rtol=1e-12, maxiter=2000, restart=100):
+        self.rtol, self.maxiter, self.restart = rtol, maxiter, restart
+        self.stats = {"solves": 0, "krylov_iterations": []}
+
+    def solve(self, K, b, near_nullspace=None):
+        import pyamg
+
+        K = sp.csr_matrix(K)
+        B = near_nullspace if near_nullspace is not None else np.ones((K.shape[0], 1))
+        ml = pyamg.smoothed_aggregation_solver(K, B=B, strength=("symmetric", {"theta": 0.0}),
+                                               smooth="energy", max_coarse=500)
+        M = ml.aspreconditioner(cycle="V")
+        count = [0]
+
+        def cb(_):
+            count[0] += 1
+
+        x, info = spla.gmres(K, b, M=M, rtol=self.rtol, atol=0.0, restart=self.restart,
+                             maxiter=self.maxiter, callback=cb, callback_type="pr_norm")
+        self.stats["solves"] += 1
+        self.stats["krylov_iterations"].append(count[0])
+        if info != 0 or not np.all(np.isfinite(x)):
+            res = np.linalg.norm(K @ x - b) / max(np.linalg.norm(b), 1e-300)
+            raise LinearSolverError(f"amg: GMRES did not reach rtol={self.rtol:g} "
+                                    f"in {count[0]} iterations (relative residual {res:.2e})")
+        return x
+
+
+SOLVERS = {"direct": DirectSolver, "amg": AMGKrylovSolver}
+
+
+def make_linear_solver(name="direct", **kw):
+    """Linear solver by name: one of SOLVERS."""
+    if name not in SOLVERS:
+        raise ValueError(f"linear_solver must be one of {sorted(SOLVERS)}, got {name!r}")
+    return SOLVERS[name](**kw)
+
+
+def rigid_body_modes(x, reduced):
+    """Six rigid-body modes (3 translations, 3 rotations about the centroid) restricted to the
+    free dofs of `reduced` (ties map onto their master)."""
+    x = np.asarray(x).reshape(-1, 3)
+    c = x - x.mean(axis=0)
+    n = x.shape[0]
+    B = np.zeros((3 * n, 6))
+    for k in range(3):
+        B[k::3, k] = 1.0
+    e = np.eye(3)
+    for k in range(3):
+        B[:, 3 + k] = np.cross(e[k], c).ravel()
+    Br = np.zeros((reduced.n, 6))
+    Br[reduced.free_red] = B[reduced.free_full]
+    return Br

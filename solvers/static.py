@@ -1,0 +1,85 @@
+"""Incremental static solution with load stepping and cut-back (DESIGN: solvers).
+
+The load factor goes from 0 to 1 over the requested steps; a step whose Newton solve fails
+is halved (up to `max_cuts` times in a row) and retried from the last converged state.
+Every converged step is kept, so a run that must give up returns what it computed.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .linear import make_linear_solver
+from .newton import NewtonFailure, NewtonOptions, newton_solve
+
+
+@dataclass
+class StaticResult:
+    """Converged load factors, control points, reactions and Newton logs per step."""
+
+    load_factors: list = field(default_factory=list)
+    states: list = field(default_factory=list)
+    reactions: list = field(default_factory=list)
+    logs: list = field(default_factory=list)
+    info: dict = field(default_factory=dict)
+    completed: bool = False
+    message: str = ""
+
+    @property
+    def x(self):
+        return self.states[-1]
+
+    def displacement(self, model, step=-1):
+        return self.states[step] - model.disc.X
+
+
+def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None,
+                 max_cuts=8, log_fn=None, raise_on_failure=True):
+    """Follow the load factors (increasing sequence ending at the full load) by Newton.
+
+    Returns a StaticResult; on failure after `max_cuts` halvings raises NewtonFailure with the
+    partial result attached as `.result` (or returns it if raise_on_failure is False)."""
+    lfs = np.asarray(load_factors, dtype=float)
+    if lfs.ndim != 1 or lfs.size == 0 or not np.all(np.isfinite(lfs)):
+        raise ValueError("load_factors must be a non-empty 1-D sequence of finite numbers")
+    linear = make_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
+    opts = newton or NewtonOptions()
+    res = StaticResult(info={**model.info(), "linear_solver": linear.name})
+    x = model.disc.X.copy()
+    lf_done = 0.0
+    targets = list(lfs)
+    cuts = 0
+    while targets:
+        lf = targets[0]
+        trial = model.apply_prescribed(x.copy(), lf)
+        try:
+            trial, log = newton_solve(model, trial, lf, linear, opts, log_fn)
+        except NewtonFailure as exc:
+            cuts += 1
+            if cuts > max_cuts:
+                res.message = f"gave up at load factor {lf:g} after {max_cuts} cut-backs: {exc}"
+                if raise_on_failure:
+                    err = NewtonFailure(res.message, exc.log)
+                    err.result = res
+                    raise err from exc
+                return res
+            mid = 0.5 * (lf_done + lf)
+            if log_fn:
+                log_fn(f"step to lf={lf:g} failed ({exc}); cutting back to {mid:g}")
+            targets.insert(0, mid)
+            continue
+        cuts = 0
+        targets.pop(0)
+        x, lf_done = trial, lf
+        R, _ = model.residual(x, lf, False)
+        d, _ = model.constraints.prescribed()
+        reac = np.zeros_like(R)
+        reac[d] = R[d]
+        res.load_factors.append(lf)
+        res.states.append(x.copy())
+        res.reactions.append(reac)
+        res.logs.append(log)
+        if log_fn:
+            log_fn(f"lf = {lf:.4g}: converged in {log.iterations} iterations, residuals "
+                   + " ".join(f"{v:.1e}" for v in log.residuals))
+    res.completed = True
+    return res
