@@ -6,27 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .nurbs.element_data import element_basis
+from .nurbs.element_data import element_basis, midsurface_geometry
 from .sparsity import build_block_pattern
-
-
-def surface_frames(X, conn, dR, ddR):
-    """Covariant basis, normal, metric and curvature coefficients at quadrature points (F2).
-
-    X: (n_cp, 3) control points; conn (E, nen); dR (E, G, nen, 2); ddR (E, G, nen, 3).
-    Returns a1, a2 (E, G, 3), second derivatives (E, G, 3, 3), n (E, G, 3), jacobian |a1 x a2|,
-    metric (a11, a22, a12) and curvature (b11, b22, b12) as (E, G, 3) each."""
-    Xe = X[conn]                                     # (E, nen, 3)
-    a = np.einsum("egnr,enk->egrk", dR, Xe)          # (E, G, 2, 3)
-    h = np.einsum("egnr,enk->egrk", ddR, Xe)         # (E, G, 3, 3): x_,11 x_,22 x_,12
-    a3 = np.cross(a[:, :, 0], a[:, :, 1])
-    jac = np.linalg.norm(a3, axis=-1)
-    n = a3 / jac[..., None]
-    metric = np.stack([np.einsum("egk,egk->eg", a[:, :, 0], a[:, :, 0]),
-                       np.einsum("egk,egk->eg", a[:, :, 1], a[:, :, 1]),
-                       np.einsum("egk,egk->eg", a[:, :, 0], a[:, :, 1])], axis=-1)
-    curv = np.einsum("egrk,egk->egr", h, n)
-    return a[:, :, 0], a[:, :, 1], h, n, jac, metric, curv
 
 
 @dataclass
@@ -63,11 +44,12 @@ def discretize(surface, ngauss=None):
     surface.validate()
     eb = element_basis(surface, ngauss)
     X = np.ascontiguousarray(surface.P.reshape(-1, 3), dtype=np.float64)
-    _, _, _, _, jac, metric, curv = surface_frames(X, eb.conn, eb.dR, eb.ddR)
+    geo = midsurface_geometry(X, eb)
+    jac = geo.jac
     if np.any(~np.isfinite(jac)) or np.any(jac <= 0):
         raise ValueError("surface: the parametrisation is singular at a quadrature point "
                          "(|X,u x X,v| = 0); check the control net")
-    ref = np.concatenate([metric, curv, jac[..., None]], axis=-1)
+    ref = np.concatenate([geo.a_ab, geo.b_ab, jac[..., None]], axis=-1)
     pattern = build_block_pattern(eb.conn, X.shape[0])
     return PatchDiscretization(surface, X, np.ascontiguousarray(eb.conn, dtype=np.int32),
                                np.ascontiguousarray(eb.R), np.ascontiguousarray(eb.dR),

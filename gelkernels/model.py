@@ -74,6 +74,11 @@ class ShellModel:
                 self.constraints.tie(3 * inner + c, 3 * edge + c)
         self._reduced = None
 
+    def rigid_diaphragm(self, side, normal):
+        """Rigid diaphragm at a side lying in the plane with normal `normal`: the two in-plane
+        components of the edge row are fixed, the normal one (and rotations) stay free."""
+        self.fix(side, "".join(c for c in "xyz" if c != normal))
+
     # --- loads (F6) ---------------------------------------------------------------
     def add_pressure(self, p):
         """Follower pressure p [MPa] on the current surface, along a_1 x a_2."""
@@ -123,6 +128,16 @@ class ShellModel:
         for load in self.edge_loads:
             load.add(x, lf, R, K)
         return R, K
+
+    def deformed_surface(self, x):
+        """The NURBS surface with control points x (same knots and weights)."""
+        s = self.surface.copy()
+        s.P = np.asarray(x, dtype=float).reshape(s.P.shape).copy()
+        return s
+
+    def displacement_at(self, x, u, v):
+        """Mid-surface displacement x(u, v) - X(u, v) at parameter points (arrays)."""
+        return self.deformed_surface(x).evaluate(u, v) - self.surface.evaluate(u, v)
 
     def info(self):
         """Backend, device and versions, for results files and logs."""

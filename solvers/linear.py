@@ -4,7 +4,8 @@
   symbolic factorisation across calls on the fixed pattern; otherwise SuperLU
   (scipy.sparse.linalg.splu), whose API cannot reuse a symbolic factorisation.
 - "amg": pyamg smoothed aggregation with the rigid-body near-nullspace (translations and
-  rotations about the current control points) as the preconditioner of scipy GMRES.
+  rotations about the current control points) as the preconditioner of scipy CG (symmetric
+  tangents) or GMRES (follower loads), on the diagonally scaled system.
 """
 import numpy as np
 import scipy.sparse as sp
@@ -57,35 +58,53 @@ class DirectSolver:
 
 
 class AMGKrylovSolver:
-    """GMRES preconditioned by pyamg smoothed aggregation (rigid-body modes as near-nullspace)."""
+    """Krylov method preconditioned by pyamg smoothed aggregation.
+
+    The system is first scaled symmetrically by its diagonal (D^-1/2 K D^-1/2: the parametric
+    metric makes raw KL-shell rows differ by many orders of magnitude), the rigid-body modes
+    are the near-nullspace (scaled alike), and the preconditioner is a W-cycle.  CG runs
+    when K is symmetric (conservative loads), GMRES otherwise (follower pressure)."""
 
     name = "amg"
 
-    def __init__(self, rtol=1e-12, maxiter=2000, restart=100):
-        self.rtol, self.maxiter, self.restart = rtol, maxiter, restart
+    def __init__(self, rtol=1e-12, maxiter=5000, restart=200, cycle="W"):
+        self.rtol, self.maxiter, self.restart, self.cycle = rtol, maxiter, restart, cycle
         self.stats = {"solves": 0, "krylov_iterations": []}
 
     def solve(self, K, b, near_nullspace=None):
         import pyamg
 
         K = sp.csr_matrix(K)
-        B = near_nullspace if near_nullspace is not None else np.ones((K.shape[0], 1))
-        ml = pyamg.smoothed_aggregation_solver(K, B=B, strength=("symmetric", {"theta": 0.0}),
-                                               smooth="energy", max_coarse=500)
-        M = ml.aspreconditioner(cycle="V")
+        diag = np.abs(K.diagonal())
+        if np.any(diag == 0):
+            raise LinearSolverError("amg: zero on the diagonal (an unconstrained dof?)")
+        d = 1.0 / np.sqrt(diag)
+        D = sp.diags(d)
+        A = (D @ K @ D).tocsr()
+        B = near_nullspace / d[:, None] if near_nullspace is not None else np.ones((K.shape[0], 1))
+        ml = pyamg.smoothed_aggregation_solver(A, B=B, strength=("symmetric", {"theta": 0.0}),
+                                               smooth="energy", max_coarse=300)
+        M = ml.aspreconditioner(cycle=self.cycle)
         count = [0]
 
         def cb(_):
             count[0] += 1
 
-        x, info = spla.gmres(K, b, M=M, rtol=self.rtol, atol=0.0, restart=self.restart,
-                             maxiter=self.maxiter, callback=cb, callback_type="pr_norm")
+        symmetric = abs(A - A.T).max() <= 1e-12 * abs(A).max()
+        if symmetric:
+            y, info = spla.cg(A, d * b, M=M, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, callback=cb)
+        else:
+            y, info = spla.gmres(A, d * b, M=M, rtol=self.rtol, atol=0.0, restart=self.restart,
+                                 maxiter=max(1, self.maxiter // self.restart), callback=cb,
+                                 callback_type="pr_norm")
+        x = d * y
         self.stats["solves"] += 1
         self.stats["krylov_iterations"].append(count[0])
         if info != 0 or not np.all(np.isfinite(x)):
             res = np.linalg.norm(K @ x - b) / max(np.linalg.norm(b), 1e-300)
-            raise LinearSolverError(f"amg: GMRES did not reach rtol={self.rtol:g} "
-                                    f"in {count[0]} iterations (relative residual {res:.2e})")
+            raise LinearSolverError(f"amg: {'CG' if symmetric else 'GMRES'} did not reach "
+                                    f"rtol={self.rtol:g} in {count[0]} iterations "
+                                    f"(relative residual {res:.2e})")
         return x
 
 

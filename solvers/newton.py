@@ -1,8 +1,10 @@
 """Newton-Raphson with backtracking line search on a reduced (free-dof) system (DESIGN: tangents).
 
-Convergence test (stated): a step converges when the free-dof residual satisfies
-  ||r||_2 <= max(rtol * scale, atol),  scale = max(||r_0||_2, ||f_ext||_2)
-and the last increment satisfies ||du||_inf <= utol * L_ref (L_ref: model size).
+Convergence test (stated): a solve converges when the free-dof residual satisfies
+  ||r||_2 <= max(rtol * scale, atol),  scale = max(||r_0||_2, ||f_ext||_2),
+or, once round-off bounds the residual (stiff materials at small loads), when
+  ||du||_inf <= utol * max(||x - x_0||_inf, 1e-12 L_ref)  and  ||r||_2 <= 1e-4 scale
+(x_0: the start of the solve, L_ref: the model size).
 """
 import math
 from dataclasses import dataclass, field
@@ -18,9 +20,9 @@ class NewtonOptions:
 
     rtol: float = 1e-10
     atol: float = 1e-14
-    utol: float = 1e-10
+    utol: float = 1e-8
     max_iter: int = 30
-    line_search: bool = True
+    line_search: bool = False
     max_backtracks: int = 6
 
     def __post_init__(self):
@@ -55,6 +57,51 @@ class NewtonFailure(RuntimeError):
         self.log = log
 
 
+def line_search(model, x, dfull, du, r, lf, opt):
+    """Step length along du from the projected residual g(alpha) = du . r(x + alpha du)
+    (the slope of the energy for conservative problems): the full step is kept when
+    |g(1)| <= eta |g(0)| or the slope is still negative; otherwise the root of g in (0, 1)
+    is bracketed by the Illinois method, at most `max_backtracks` residual evaluations."""
+    red = model.reduced
+    g0 = float(du @ r)
+    if not (g0 < 0.0):
+        return 1.0
+
+    def g(a):
+        Rt, _ = model.residual(x + a * dfull, lf, False)
+        return float(du @ red.vector(Rt))
+
+    eta = 0.5
+    a_hi, g_hi = 1.0, g(1.0)
+    if not math.isfinite(g_hi):
+        g_hi = abs(g0) * 1e6
+    if g_hi <= 0.0 or abs(g_hi) <= eta * abs(g0):
+        return 1.0
+    a_lo, g_lo = 0.0, g0
+    a = 1.0
+    side = 0
+    for _ in range(opt.max_backtracks):
+        a = (a_lo * g_hi - a_hi * g_lo) / (g_hi - g_lo)
+        a = min(max(a, a_lo + 0.05 * (a_hi - a_lo)), a_hi - 0.05 * (a_hi - a_lo))
+        ga = g(a)
+        if not math.isfinite(ga):
+            a_hi, g_hi = a, abs(g0) * 1e6
+            continue
+        if abs(ga) <= eta * abs(g0):
+            return a
+        if ga > 0.0:
+            a_hi, g_hi = a, ga
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+        else:
+            a_lo, g_lo = a, ga
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+    return a
+
+
 def newton_solve(model, x, lf, linear, options=None, log_fn=None):
     """Solve R(x; lf) = 0 for the free dofs starting at x (modified in place, returned).
 
@@ -70,6 +117,7 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
     scale = max(rnorm, fscale)
     log.residuals.append(rnorm)
     du_inf = np.inf
+    x0 = x.copy()
     for it in range(opt.max_iter + 1):
         if not math.isfinite(rnorm):
             log.message = f"non-finite residual at iteration {it}"
@@ -77,7 +125,9 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
         if it == 0:
             done = rnorm <= opt.atol
         else:
-            done = rnorm <= max(opt.rtol * scale, opt.atol) and du_inf <= opt.utol * lref
+            moved = float(np.abs(x - x0).max())
+            done = rnorm <= max(opt.rtol * scale, opt.atol) or (
+                du_inf <= opt.utol * max(moved, 1e-12 * lref) and rnorm <= 1e-4 * scale)
         if done:
             log.converged = True
             return x, log
@@ -90,13 +140,7 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
             log.message = str(exc)
             raise NewtonFailure(log.message, log) from exc
         dfull = red.expand(du).reshape(-1, 3)
-        alpha = 1.0
-        for _ in range(opt.max_backtracks if opt.line_search else 0):
-            Rt, _ = model.residual(x + alpha * dfull, lf, False)
-            rt = np.linalg.norm(red.vector(Rt))
-            if math.isfinite(rt) and rt <= (1.0 - 1e-4 * alpha) * rnorm + opt.rtol * scale:
-                break
-            alpha *= 0.5
+        alpha = line_search(model, x, dfull, du, r, lf, opt) if opt.line_search else 1.0
         x += alpha * dfull
         du_inf = float(np.abs(alpha * du).max()) if du.size else 0.0
         R, K = model.residual(x, lf, True)

@@ -4,7 +4,7 @@ The load factor goes from 0 to 1 over the requested steps; a step whose Newton s
 is halved (up to `max_cuts` times in a row) and retried from the last converged state.
 Every converged step is kept, so a run that must give up returns what it computed.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -32,6 +32,18 @@ class StaticResult:
         return self.states[step] - model.disc.X
 
 
+def _attempt(model, x, lf, linear, opts, log_fn):
+    """Newton from the last converged x to load factor lf; a failure without the line search
+    is retried once with it before the caller cuts the step."""
+    try:
+        return newton_solve(model, model.apply_prescribed(x.copy(), lf), lf, linear, opts, log_fn)
+    except NewtonFailure:
+        if opts.line_search:
+            raise
+    return newton_solve(model, model.apply_prescribed(x.copy(), lf), lf, linear,
+                        replace(opts, line_search=True), log_fn)
+
+
 def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None,
                  max_cuts=8, log_fn=None, raise_on_failure=True):
     """Follow the load factors (increasing sequence ending at the full load) by Newton.
@@ -50,9 +62,8 @@ def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None
     cuts = 0
     while targets:
         lf = targets[0]
-        trial = model.apply_prescribed(x.copy(), lf)
         try:
-            trial, log = newton_solve(model, trial, lf, linear, opts, log_fn)
+            trial, log = _attempt(model, x, lf, linear, opts, log_fn)
         except NewtonFailure as exc:
             cuts += 1
             if cuts > max_cuts:
