@@ -4,13 +4,14 @@ A material names the kernel point law it runs (`law`) and packs its parameters i
 4-vector the kernels take.  Parameters are checked here, before any compilation.
 """
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 
 def _positive(name, value):
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
@@ -27,7 +28,7 @@ class SaintVenantKirchhoff:
     def __post_init__(self):
         _positive("youngs_modulus", self.youngs_modulus)
         nu = self.poisson_ratio
-        if not (isinstance(nu, (int, float)) and -1.0 < nu < 0.5):
+        if not (isinstance(nu, numbers.Real) and -1.0 < nu < 0.5):
             raise ValueError(f"poisson_ratio must lie in (-1, 0.5), got {nu!r}")
 
     def params(self):
@@ -64,9 +65,9 @@ class Section:
     def __post_init__(self):
         _positive("thickness", self.thickness)
         _positive("lambda0", self.lambda0)
-        if not (isinstance(self.n_thickness, int) and 2 <= self.n_thickness <= 16):
+        if not (isinstance(self.n_thickness, numbers.Integral) and 2 <= self.n_thickness <= 16):
             raise ValueError(f"n_thickness must be an integer in 2..16, got {self.n_thickness!r}")
-        if not (isinstance(self.phi, (int, float)) and 0.0 < self.phi <= 1.0):
+        if not (isinstance(self.phi, numbers.Real) and 0.0 < self.phi <= 1.0):
             raise ValueError(f"phi must lie in (0, 1], got {self.phi!r}")
 
     def thickness_rule(self):
