@@ -36,14 +36,27 @@ def get_backend(spec=None, device=None, threads=None):
     return _CACHE[key]
 
 
+def cuda_driver_available():
+    """True when the CUDA driver library loads and cuInit succeeds (no backend is initialised)."""
+    import ctypes
+
+    try:
+        lib = ctypes.CDLL("libcuda.so.1")
+    except OSError:
+        return False
+    return lib.cuInit(0) == 0
+
+
 def available_backends():
-    """Specs of every backend/device combination that initialises on this machine."""
+    """Specs of the backend/device combinations usable on this machine (packages importable,
+    a CUDA driver for 'cuda'); nothing is initialised."""
+    import importlib.util
+
     found = []
     for name in BACKENDS:
-        for dev in DEVICES:
-            try:
-                get_backend(name, dev)
-            except Exception:  # noqa: BLE001 - probing: anything that fails is 'not available'
-                continue
-            found.append(f"{name}:{dev}")
+        if importlib.util.find_spec(name) is None:
+            continue
+        found.append(f"{name}:cpu")
+        if cuda_driver_available():
+            found.append(f"{name}:cuda")
     return found
