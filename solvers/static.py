@@ -14,7 +14,8 @@ from .newton import NewtonFailure, NewtonOptions, newton_solve
 
 @dataclass
 class StaticResult:
-    """Converged load factors, control points, reactions and Newton logs per step."""
+    """Converged load factors, control points, reactions (the forces the supports exert on the
+    shell, full dof vector, zero at free dofs) and Newton logs per step."""
 
     load_factors: list = field(default_factory=list)
     states: list = field(default_factory=list)

@@ -136,3 +136,20 @@ def test_balloon_inflation(backend):
         lam = np.linalg.norm(pts, axis=1) / R0
         assert np.all(np.abs(p_exact(lam) / p - 1) < 0.005)
     assert abs(lam.mean() - 1.3) < 0.005
+
+
+def test_reactions_balance_applied_loads(backend):
+    """Global equilibrium of a clamped plate under point forces, an edge traction and gravity:
+    the support reactions balance the applied dead loads (1e-8)."""
+    m = ShellModel(rectangle(4.0, 1.0, p=2, q=2, nx=6, ny=2), SaintVenantKirchhoff(1.0e4, 0.3),
+                   Section(0.1, 3), backend=backend)
+    m.clamp("u0")
+    tip = m._side("u1")
+    m.add_point_force(tip[0], (0.0, 0.5, 1.0))
+    m.add_point_force(tip[-1], (0.2, 0.0, -0.4))
+    m.add_edge_force("v1", (0.0, 0.0, 0.3))
+    m.add_body_force((0.0, 0.0, -0.2))
+    res = solve_static(m, [0.5, 1.0])
+    applied = np.array([0.2, 0.5, 0.6]) + np.array([0.0, 0.0, 0.3 * 4.0]) + np.array([0.0, 0.0, -0.2 * 4.0])
+    reaction = res.reactions[-1].reshape(-1, 3).sum(axis=0)
+    assert np.abs(reaction + applied).max() <= 1e-8 * np.abs(applied).max()  # supports push back
