@@ -1,9 +1,9 @@
-"""Fixed CSR sparsity pattern of a 3-dof-per-node system, built once (DESIGN: data path).
+"""Fixed CSR sparsity pattern of a system with `block` dofs per node, built once (DESIGN: data path).
 
-Row 3A+i of the pattern holds the columns 3B+j of every control point B that shares an
-element with A, sorted.  Element kernels write the (a, b) node-pair block of element e
-at data index rowptr[3 A + i] + 3 kpos[e, a, b] + j, so assembly needs no search and no
-COO rebuild.
+With b = block, row bA+i of the pattern holds the columns bB+j of every control point B that
+shares an element with A, sorted.  Element kernels write the (a, b) node-pair block of
+element e at data index rowptr[b A + i] + b kpos[e, a, b] + j, so assembly needs no search
+and no COO rebuild.  b = 3 for the shell (x, y, z), b = 4 for the gel (x, y, z, mu).
 """
 from dataclasses import dataclass
 
@@ -16,7 +16,8 @@ class BlockPattern:
     """CSR pattern with node-block structure: rowptr/indices of the dof matrix, and kpos."""
 
     n_nodes: int
-    rowptr: np.ndarray   # int32 (3 n_nodes + 1)
+    block: int
+    rowptr: np.ndarray   # int32 (block n_nodes + 1)
     indices: np.ndarray  # int32 (nnz)
     kpos: np.ndarray     # int32 (E, nen, nen): slot of B among A's neighbours
     keys: np.ndarray     # int64 sorted A * n_nodes + B of every coupled node pair
@@ -31,16 +32,17 @@ class BlockPattern:
         return (np.searchsorted(self.keys, A * self.n_nodes + B) - self.nptr[A]).reshape(-1, nen, nen)
 
     def block_index(self, conn):
-        """CSR data indices (Ee, nen, nen, 3, 3) of every node-pair block of `conn`."""
+        """CSR data indices (Ee, nen, nen, b, b) of every node-pair block of `conn`."""
         conn = np.asarray(conn, dtype=np.int64)
+        b = self.block
         slots = self.pair_slots(conn)
-        start = self.rowptr.astype(np.int64)[3 * conn[:, :, None] + np.arange(3)]  # (Ee, nen, 3)
-        return (start[:, :, None, :, None] + 3 * slots[:, :, :, None, None]
-                + np.arange(3)[None, None, None, None, :])
+        start = self.rowptr.astype(np.int64)[b * conn[:, :, None] + np.arange(b)]  # (Ee, nen, b)
+        return (start[:, :, None, :, None] + b * slots[:, :, :, None, None]
+                + np.arange(b)[None, None, None, None, :])
 
     @property
     def ndof(self):
-        return 3 * self.n_nodes
+        return self.block * self.n_nodes
 
     @property
     def nnz(self):
@@ -51,8 +53,9 @@ class BlockPattern:
         return sp.csr_matrix((data, self.indices, self.rowptr), shape=(self.ndof, self.ndof))
 
 
-def build_block_pattern(conn, n_nodes, extra_pairs=None):
-    """Pattern of the node graph given by element connectivity `conn` (E, nen).
+def build_block_pattern(conn, n_nodes, block=3, extra_pairs=None):
+    """Pattern of the node graph given by element connectivity `conn` (E, nen), `block` dofs
+    per node.
 
     `extra_pairs` (k, 2) adds node couplings not implied by an element (e.g. a tie)."""
     conn = np.asarray(conn, dtype=np.int64)
@@ -70,20 +73,19 @@ def build_block_pattern(conn, n_nodes, extra_pairs=None):
     np.add.at(nptr, rows + 1, 1)
     nptr = np.cumsum(nptr)
     nnb = np.diff(nptr)
-    # dof rows: row 3A+i has 3*nnb[A] entries, starting at 9*nptr[A] + 3*i*nnb[A]
-    rowptr = np.empty(3 * n_nodes + 1, dtype=np.int64)
-    for i in range(3):
-        rowptr[i:3 * n_nodes:3] = 9 * nptr[:-1] + 3 * i * nnb
-    rowptr[-1] = 9 * nptr[-1]
-    # column indices: for every node row, its neighbours expanded by 3, repeated for 3 dof rows
-    nb_cols = (3 * cols[:, None] + np.arange(3)[None, :])          # (n_pairs, 3)
+    # dof rows: row bA+i has b*nnb[A] entries, starting at b^2*nptr[A] + b*i*nnb[A]
+    b = int(block)
+    rowptr = np.empty(b * n_nodes + 1, dtype=np.int64)
+    for i in range(b):
+        rowptr[i:b * n_nodes:b] = b * b * nptr[:-1] + b * i * nnb
+    rowptr[-1] = b * b * nptr[-1]
+    # column indices: for every node row, its neighbours expanded by b, repeated for b dof rows
+    nb_cols = (b * cols[:, None] + np.arange(b)[None, :])          # (n_pairs, b)
     idx = np.empty(rowptr[-1], dtype=np.int64)
-    starts = nptr[:-1]
-    for i in range(3):
-        # position of pair k (row A) inside dof row 3A+i
-        k_in_row = np.arange(len(rows)) - starts[rows]
-        pos = rowptr[3 * rows + i][:, None] + 3 * k_in_row[:, None] + np.arange(3)[None, :]
+    k_in_row = np.arange(len(rows)) - nptr[:-1][rows]              # position of pair k in row A
+    for i in range(b):
+        pos = rowptr[b * rows + i][:, None] + b * k_in_row[:, None] + np.arange(b)[None, :]
         idx[pos.ravel()] = nb_cols.ravel()
     kpos = (np.searchsorted(ukeys, A * n_nodes + B) - nptr[A]).reshape(E, nen, nen)
-    return BlockPattern(n_nodes, rowptr.astype(np.int32), idx.astype(np.int32), kpos.astype(np.int32),
+    return BlockPattern(n_nodes, b, rowptr.astype(np.int32), idx.astype(np.int32), kpos.astype(np.int32),
                         ukeys, nptr)
