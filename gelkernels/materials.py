@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .units import R_GAS
+
 
 def _positive(name, value):
     if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
@@ -49,6 +51,46 @@ class NeoHookean:
 
     def params(self):
         return np.array([self.shear_modulus, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Gel:
+    """Swelling gel (F4): incompressible neo-Hookean dry network plus Flory-Huggins mixing.
+
+    shear_modulus G > 0 [MPa] of the dry network, chi in [0, 1/2] (larger only with
+    allow_chi_above_half), temperature > 0 [K], solvent molar volume omega > 0 [mm^3/mol],
+    diffusivity > 0 [mm^2/s] (transport, F7)."""
+
+    shear_modulus: float
+    chi: float = 0.1
+    temperature: float = 298.0
+    omega: float = 1.0e5
+    diffusivity: float = 5.0e-3
+    allow_chi_above_half: bool = False
+    law = "gel"
+
+    def __post_init__(self):
+        for name in ("shear_modulus", "temperature", "omega", "diffusivity"):
+            _positive(name, getattr(self, name))
+        chi = self.chi
+        top = math.inf if self.allow_chi_above_half else 0.5
+        if not (isinstance(chi, numbers.Real) and 0.0 <= chi <= top):
+            raise ValueError(f"chi must lie in [0, {top}] (set allow_chi_above_half to exceed 1/2), "
+                             f"got {chi!r}")
+
+    @property
+    def RT(self):
+        """R theta [N mm/mol]."""
+        return R_GAS * self.temperature
+
+    def params(self):
+        return np.array([self.shear_modulus, self.RT / self.omega, self.chi, self.omega])
+
+    def mu_free(self, phi):
+        """mu_loc of a flat, stress-free isotropically swollen state (F5), N mm/mol."""
+        lam = phi ** (-1.0 / 3.0)
+        return self.RT * (math.log(1 - phi) + phi + self.chi * phi ** 2) \
+            + self.omega * self.shear_modulus * (1 / lam - lam ** -3)
 
 
 @dataclass(frozen=True)

@@ -6,10 +6,11 @@ import taichi as ti
 
 from . import point_law
 from .loads_kernel import assemble_surface_loads
+from .local_solve import make_local_solve, make_point_kernels
 from .shell_kernel import make_shell_kernel
 from .thickness import make_thickness_integral
 
-LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law}
+LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law, "gel": point_law.gel_law}
 _STATE = {"arch": None}
 
 
@@ -40,6 +41,7 @@ class TaichiBackend:
         self.device = device
         self.version = ti.__version__ if isinstance(ti.__version__, str) else ".".join(map(str, ti.__version__))
         self._shell = {}
+        self._points = {}
 
     def array(self, a):
         a = np.ascontiguousarray(a)
@@ -48,8 +50,8 @@ class TaichiBackend:
         arr.from_numpy(a.astype(np.int32 if dtype == ti.i32 else np.float64))
         return arr
 
-    def zeros(self, n):
-        arr = ti.ndarray(dtype=ti.f64, shape=(n,))
+    def zeros(self, shape):
+        arr = ti.ndarray(dtype=ti.f64, shape=shape if isinstance(shape, tuple) else (shape,))
         arr.fill(0.0)
         return arr
 
@@ -66,6 +68,13 @@ class TaichiBackend:
         if law not in self._shell:
             self._shell[law] = make_shell_kernel(make_thickness_integral(LAWS[law]))
         return self._shell[law]
+
+    def point_kernels(self, law):
+        """(point_derivatives, point_phi) kernels of a law (see local_solve.py)."""
+        if law not in self._points:
+            integrate = make_thickness_integral(LAWS[law])
+            self._points[law] = make_point_kernels(integrate, make_local_solve(integrate))
+        return self._points[law]
 
     def loads_kernel(self):
         return assemble_surface_loads

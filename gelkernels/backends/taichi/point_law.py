@@ -85,3 +85,25 @@ def neo_hookean_law(g: vec3, G: vec3, phi: f64, prm: vec4) -> mat54:
         out[4, i] += 0.5 * mu * 2.0 * c33 * dd[i] / (phi * detg)
     out[4, 3] += 0.5 * mu * (6.0 * c33 / (phi * phi) - 2.0 / (phi * phi))
     return out
+
+
+@ti.func
+def flory_huggins(phi: f64, RT_Omega: f64, chi: f64) -> vec3:
+    """Mixing energy per unit dry volume (F4) and its first two phi-derivatives:
+    psi_mix = (R theta / Omega) (1/phi) [(1 - phi) ln(1 - phi) + chi phi (1 - phi)]."""
+    L = ti.log(1.0 - phi)
+    f = (1.0 - phi) / phi * L + chi * (1.0 - phi)
+    f1 = -L / (phi * phi) - 1.0 / phi - chi
+    f2 = 2.0 * L / (phi * phi * phi) + 1.0 / (phi * phi * (1.0 - phi)) + 1.0 / (phi * phi)
+    return RT_Omega * vec3(f, f1, f2)
+
+
+@ti.func
+def gel_law(g: vec3, G: vec3, phi: f64, prm: vec4) -> mat54:
+    """Swelling gel (F4): neo-Hookean network from the dry state plus Flory-Huggins mixing,
+    prm = (G_shear, R theta / Omega, chi, -)."""
+    out = neo_hookean_law(g, G, phi, prm)
+    mix = flory_huggins(phi, prm[1], prm[2])
+    out[0, 3] += mix[1]
+    out[4, 3] += mix[2]
+    return out

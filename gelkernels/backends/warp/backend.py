@@ -4,11 +4,13 @@ import warp as wp
 
 from . import point_law
 from .loads_kernel import assemble_surface_loads
+from .local_solve import make_local_solve, make_point_kernels
 from .shell_kernel import make_shell_kernel
 from .thickness import make_thickness_integral
 
-LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law}
+LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law, "gel": point_law.gel_law}
 _KERNELS = {}
+_POINTS = {}
 
 
 class WarpBackend:
@@ -31,8 +33,8 @@ class WarpBackend:
             return wp.array(a.astype(np.int32), dtype=wp.int32, device=self._wdev)
         return wp.array(a.astype(np.float64), dtype=wp.float64, device=self._wdev)
 
-    def zeros(self, n):
-        return wp.zeros(n, dtype=wp.float64, device=self._wdev)
+    def zeros(self, shape):
+        return wp.zeros(shape, dtype=wp.float64, device=self._wdev)
 
     def assign(self, arr, a):
         arr.assign(np.ascontiguousarray(a, dtype=np.float64))
@@ -47,6 +49,13 @@ class WarpBackend:
         if law not in _KERNELS:
             _KERNELS[law] = make_shell_kernel(make_thickness_integral(LAWS[law]))
         return _KERNELS[law]
+
+    def point_kernels(self, law):
+        """(point_derivatives, point_phi) kernels of a law (see local_solve.py)."""
+        if law not in _POINTS:
+            integrate = make_thickness_integral(LAWS[law])
+            _POINTS[law] = make_point_kernels(integrate, make_local_solve(integrate))
+        return _POINTS[law]
 
     def loads_kernel(self):
         return assemble_surface_loads
