@@ -30,6 +30,6 @@ def assemble_surface_loads(x: nd2, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd
                     vb = dR[e, g, b, 1] * a1 - dR[e, g, b, 0] * a2
                     Kab = -wq[e, g] * pressure * Na * skew(vb)
                     for i in ti.static(range(3)):
-                        s0 = dof_slot(rowptr, kpos, conn, e, a, b, i)
+                        s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, 3)
                         for j in ti.static(range(3)):
                             ti.atomic_add(K[s0 + j], Kab[i, j])

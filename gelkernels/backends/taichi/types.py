@@ -12,6 +12,7 @@ vec4 = ti.types.vector(4, f64)
 vec6 = ti.types.vector(6, f64)
 vec7 = ti.types.vector(7, f64)
 mat33 = ti.types.matrix(3, 3, f64)
+mat43 = ti.types.matrix(4, 3, f64)   # per-node frame of the second variation
 mat53 = ti.types.matrix(5, 3, f64)
 mat54 = ti.types.matrix(5, 4, f64)   # point law: d/d(g11, g22, g12, phi) and Hessian
 mat63 = ti.types.matrix(6, 3, f64)   # d(a11, a22, a12, b11, b22, b12)/d(u_A)

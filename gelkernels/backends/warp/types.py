@@ -9,7 +9,9 @@ import warp as wp
 f64 = wp.float64
 vec3 = wp.vec3d
 vec4 = wp.types.vector(length=4, dtype=f64)
+vec6 = wp.types.vector(length=6, dtype=f64)
 mat33 = wp.mat33d
+mat43 = wp.types.matrix(shape=(4, 3), dtype=f64)   # per-node frame of the second variation
 mat53 = wp.types.matrix(shape=(5, 3), dtype=f64)
 mat54 = wp.types.matrix(shape=(5, 4), dtype=f64)   # point law: d/d(g11, g22, g12, phi) and Hessian
 mat63 = wp.types.matrix(shape=(6, 3), dtype=f64)   # d(a11, a22, a12, b11, b22, b12)/d(u_A)
