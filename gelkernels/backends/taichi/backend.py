@@ -6,6 +6,7 @@ import taichi as ti
 
 from . import point_law
 from .loads_kernel import assemble_surface_loads
+from .gel_kernel import make_gel_kernel
 from .local_solve import make_local_solve, make_point_kernels
 from .shell_kernel import make_shell_kernel
 from .thickness import make_thickness_integral
@@ -42,6 +43,7 @@ class TaichiBackend:
         self.version = ti.__version__ if isinstance(ti.__version__, str) else ".".join(map(str, ti.__version__))
         self._shell = {}
         self._points = {}
+        self._gel = {}
 
     def array(self, a):
         a = np.ascontiguousarray(a)
@@ -75,6 +77,13 @@ class TaichiBackend:
             integrate = make_thickness_integral(LAWS[law])
             self._points[law] = make_point_kernels(integrate, make_local_solve(integrate))
         return self._points[law]
+
+    def gel_kernel(self, law):
+        """Coupled (x, mu) element kernel of a law."""
+        if law not in self._gel:
+            integrate = make_thickness_integral(LAWS[law])
+            self._gel[law] = make_gel_kernel(integrate, make_local_solve(integrate))
+        return self._gel[law]
 
     def loads_kernel(self):
         return assemble_surface_loads

@@ -4,6 +4,7 @@ import warp as wp
 
 from . import point_law
 from .loads_kernel import assemble_surface_loads
+from .gel_kernel import make_gel_kernel
 from .local_solve import make_local_solve, make_point_kernels
 from .shell_kernel import make_shell_kernel
 from .thickness import make_thickness_integral
@@ -11,6 +12,7 @@ from .thickness import make_thickness_integral
 LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law, "gel": point_law.gel_law}
 _KERNELS = {}
 _POINTS = {}
+_GEL = {}
 
 
 class WarpBackend:
@@ -56,6 +58,13 @@ class WarpBackend:
             integrate = make_thickness_integral(LAWS[law])
             _POINTS[law] = make_point_kernels(integrate, make_local_solve(integrate))
         return _POINTS[law]
+
+    def gel_kernel(self, law):
+        """Coupled (x, mu) element kernel of a law."""
+        if law not in _GEL:
+            integrate = make_thickness_integral(LAWS[law])
+            _GEL[law] = make_gel_kernel(integrate, make_local_solve(integrate))
+        return _GEL[law]
 
     def loads_kernel(self):
         return assemble_surface_loads

@@ -10,6 +10,7 @@ f64 = wp.float64
 vec3 = wp.vec3d
 vec4 = wp.types.vector(length=4, dtype=f64)
 vec6 = wp.types.vector(length=6, dtype=f64)
+mat25 = wp.types.matrix(shape=(2, 5), dtype=f64)   # reference solvent flux and its derivatives
 mat33 = wp.mat33d
 mat43 = wp.types.matrix(shape=(4, 3), dtype=f64)   # per-node frame of the second variation
 mat53 = wp.types.matrix(shape=(5, 3), dtype=f64)

@@ -1,0 +1,142 @@
+"""Coupled gel shell element (FORMULATION F5-F7), Warp: unknowns (x, y, z, mu) per control point.
+
+One thread per (element, quadrature point): the local solve gives phi(q, mu); the mechanical
+part is the shell element with the condensed Hessian Psi_qq - Psi_qphi Psi_phiq / omega_phiphi;
+the chemical part is backward-Euler storage (C(phi) - C(phi_n))/dt plus diffusion with the
+mobility M^ab = D (1 - phi) T_d a^ab / (Omega R theta phi) on the dry mid-surface.  Both
+coupling blocks follow from dphi/dmu = C'/omega_phiphi and dphi/dq = -Psi_phiq/omega_phiphi.
+"""
+import warp as wp
+
+from .shell_kernel import (bending_resultant, dof_slot, hessian_times, metrics, node_frame,
+                           node_variation, pair_tangent, surface_geometry)
+from .types import f64, mat25, nd1, nd2, nd3, nd4, ni1, ni2, ni3, vec3, vec4, vec6
+
+BLK = wp.constant(4)
+
+
+@wp.func
+def mobility_flux(aq: vec3, phi: f64, gmu: vec3, mob: f64) -> mat25:
+    """Reference flux f = m(phi) a^-1 grad mu (2-vector, columns 0) and its derivatives:
+    columns 1..3 d f/d(a11, a22, a12), column 4 d f/d phi; m = mob (1 - phi)/phi."""
+    one = f64(1.0)
+    det = aq[0] * aq[1] - aq[2] * aq[2]
+    m = mob * (one - phi) / phi
+    dm = -mob / (phi * phi)
+    i11 = aq[1] / det
+    i22 = aq[0] / det
+    i12 = -aq[2] / det
+    out = mat25()
+    out[0, 0] = m * (i11 * gmu[0] + i12 * gmu[1])
+    out[1, 0] = m * (i12 * gmu[0] + i22 * gmu[1])
+    out[0, 4] = dm * (i11 * gmu[0] + i12 * gmu[1])
+    out[1, 4] = dm * (i12 * gmu[0] + i22 * gmu[1])
+    ddet = vec3(aq[1], aq[0], f64(-2.0) * aq[2])
+    # d(adjugate)/da_k: a11 -> [[0,0],[0,1]], a22 -> [[1,0],[0,0]], a12 -> [[0,-1],[-1,0]]
+    adj11 = vec3(f64(0.0), one, f64(0.0))
+    adj22 = vec3(one, f64(0.0), f64(0.0))
+    adj12 = vec3(f64(0.0), f64(0.0), -one)
+    for k in range(3):
+        d11 = adj11[k] / det - i11 * ddet[k] / det
+        d22 = adj22[k] / det - i22 * ddet[k] / det
+        d12 = adj12[k] / det - i12 * ddet[k] / det
+        out[0, 1 + k] = m * (d11 * gmu[0] + d12 * gmu[1])
+        out[1, 1 + k] = m * (d12 * gmu[0] + d22 * gmu[1])
+    return out
+
+
+def make_gel_kernel(integrate, solve_phi):
+    """Close the coupled element kernel over one thickness-integrated law and its local solve."""
+
+    @wp.kernel(module="unique")
+    def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2, ref: nd3,
+                     phi_n: nd2, phi_it: nd2, status: nd2, prm: nd1, sq: nd2, Td: f64, lam0: f64,
+                     dt: f64, mob: f64, want_K: int, rowptr: ni1, kpos: ni3, R: nd1, K: nd1):
+        e, g = wp.tid()
+        one = f64(1.0)
+        geo = surface_geometry(x, conn, dR, ddR, e, g)
+        mt = metrics(geo)
+        n = vec3(mt[0, 0], mt[0, 1], mt[0, 2])
+        aq = vec3(mt[1, 0], mt[1, 1], mt[1, 2])
+        bq = vec3(mt[2, 0], mt[2, 1], mt[2, 2])
+        jac = mt[3, 0]
+        Ah = vec3(ref[e, g, 0], ref[e, g, 1], ref[e, g, 2]) / (lam0 * lam0)
+        Bh = vec3(ref[e, g, 3], ref[e, g, 4], ref[e, g, 5]) / lam0
+        w = wq[e, g] * ref[e, g, 6] / (lam0 * lam0)
+        mp = vec4(prm[0], prm[1], prm[2], prm[3])
+        Omega = prm[3]
+        # chemical potential and its parametric gradient at the point
+        mu_h = f64(0.0)
+        gmu = vec3()
+        for a in range(conn.shape[1]):
+            A = conn[e, a]
+            mu_h += Rb[e, g, a] * mu[A]
+            gmu[0] += dR[e, g, a, 0] * mu[A]
+            gmu[1] += dR[e, g, a, 1] * mu[A]
+        sol = solve_phi(aq, bq, Ah, Bh, mu_h, phi_it[e, g], Td, Omega, mp, sq)
+        phi = sol[0]
+        phi_it[e, g] = phi
+        status[e, g] = sol[2]
+        P = integrate(aq, bq, Ah, Bh, phi, Td, mp, sq)
+        c1 = -Td / (Omega * phi * phi)
+        c2 = f64(2.0) * Td / (Omega * phi * phi * phi)
+        wpp = P[7, 6] - mu_h * c2
+        dphi_dmu = c1 / wpp
+        # condensed Hessian (F5) in place of Psi_qq
+        Pc = P
+        for p in range(6):
+            for r in range(6):
+                Pc[1 + p, r] = P[1 + p, r] - P[1 + p, 6] * P[1 + r, 6] / wpp
+        dphi_dq = vec6()
+        for p in range(6):
+            dphi_dq[p] = -P[1 + p, 6] / wpp
+        storage = (Td * (one / phi - one) / Omega - Td * (one / phi_n[e, g] - one) / Omega) / dt
+        fl = mobility_flux(aq, phi, gmu, mob)
+        Hr = bending_resultant(geo, n, P)
+        for a in range(conn.shape[1]):
+            A = conn[e, a]
+            DA = node_variation(geo, n, jac, bq, dR, ddR, e, g, a)
+            ra = wp.transpose(DA) @ vec6(P[0, 0], P[0, 1], P[0, 2], P[0, 3], P[0, 4], P[0, 5])
+            for i in range(3):
+                wp.atomic_add(R, BLK * A + i, w * ra[i])
+            Na = Rb[e, g, a]
+            ga = vec3(dR[e, g, a, 0], dR[e, g, a, 1], f64(0.0))
+            wp.atomic_add(R, BLK * A + 3, w * (Na * storage + ga[0] * fl[0, 0] + ga[1] * fl[1, 0]))
+            if want_K != 0:
+                SA = hessian_times(Pc, DA)
+                FA = node_frame(geo, n, jac, Hr, P, dR, ddR, e, g, a)
+                # d(residual_x,A)/d phi = D_A^T Psi_qphi
+                qphiA = wp.transpose(DA) @ vec6(P[1, 6], P[2, 6], P[3, 6], P[4, 6], P[5, 6], P[6, 6])
+                # d(residual_mu,A)/d phi (storage and mobility) and d/d(a11, a22, a12)
+                rphi = Na * c1 / dt + ga[0] * fl[0, 4] + ga[1] * fl[1, 4]
+                ra_q = vec3()
+                for k in range(3):
+                    ra_q[k] = ga[0] * fl[0, 1 + k] + ga[1] * fl[1, 1 + k]
+                for b in range(conn.shape[1]):
+                    DB = node_variation(geo, n, jac, bq, dR, ddR, e, g, b)
+                    FB = node_frame(geo, n, jac, Hr, P, dR, ddR, e, g, b)
+                    Kab = pair_tangent(SA, DB, FA, FB, P, n, jac, Hr)
+                    Nb = Rb[e, g, b]
+                    dphi_dxB = wp.transpose(DB) @ dphi_dq         # d phi / d x_B (3)
+                    xmu = qphiA * dphi_dmu * Nb                   # K_x mu
+                    mux = rphi * dphi_dxB                         # K_mu x
+                    for j in range(3):
+                        for k in range(3):
+                            mux[j] += ra_q[k] * DB[k, j]
+                    mumu = rphi * dphi_dmu * Nb
+                    det = aq[0] * aq[1] - aq[2] * aq[2]
+                    m = mob * (one - phi) / phi
+                    gb0 = dR[e, g, b, 0]
+                    gb1 = dR[e, g, b, 1]
+                    mumu += m * (ga[0] * (aq[1] * gb0 - aq[2] * gb1) + ga[1] * (-aq[2] * gb0 + aq[0] * gb1)) / det
+                    for i in range(3):
+                        s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, BLK)
+                        for j in range(3):
+                            wp.atomic_add(K, s0 + j, w * Kab[i, j])
+                        wp.atomic_add(K, s0 + 3, w * xmu[i])
+                    s3 = dof_slot(rowptr, kpos, conn, e, a, b, 3, BLK)
+                    for j in range(3):
+                        wp.atomic_add(K, s3 + j, w * mux[j])
+                    wp.atomic_add(K, s3 + 3, w * mumu)
+
+    return assemble_gel

@@ -1,0 +1,75 @@
+"""Coupled (x, mu) gel element (FORMULATION F5-F7): the four tangent blocks against central
+differences on random swollen, bent states; backend agreement; discrete solvent balance."""
+import numpy as np
+import pytest
+
+from gelkernels.assembly import GelAssembler
+from gelkernels.backends import get_backend
+from gelkernels.discretization import discretize
+from gelkernels.materials import Gel, Section
+from gelkernels.nurbs.geometry import cylindrical_panel
+from gelkernels.sparsity import build_block_pattern
+
+GEL = Gel(0.1, 0.1)
+DT = 10.0
+
+
+def _setup(spec):
+    sec = Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999)
+    d = discretize(cylindrical_panel(10.0, 8.0, 40.0, n_u=3, n_v=2))
+    pat = build_block_pattern(d.conn, d.n_nodes, block=4)
+    asm = GelAssembler(d, GEL, sec, get_backend(spec), pat)
+    rng = np.random.default_rng(0)
+    x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
+    mu = GEL.mu_free(0.3) + 1e5 * rng.standard_normal(d.n_nodes)
+    asm.set_history(np.full(d.wq.shape, 0.35))
+    return d, pat, asm, x, mu
+
+
+def test_coupled_tangent_blocks_match_fd(backend):
+    d, pat, asm, x, mu = _setup(backend)
+    z = np.column_stack([x, mu]).ravel()
+
+    def res(zz):
+        zz = zz.reshape(-1, 4)
+        return asm.assemble(zz[:, :3], zz[:, 3], DT, False)[0]
+
+    _, K = asm.assemble(x, mu, DT, True)
+    assert 0.1 < asm.phi.min() and asm.phi.max() < 0.5
+    Kc = pat.matrix(K).toarray()
+    is_mu = np.arange(z.size) % 4 == 3
+    h = np.where(is_mu, 30.0, 1e-6)          # mu ~ 1e7 N mm/mol, x ~ 10 mm
+    Kfd = np.empty_like(Kc)
+    for k in range(z.size):
+        zp, zm = z.copy(), z.copy()
+        zp[k] += h[k]
+        zm[k] -= h[k]
+        Kfd[:, k] = (res(zp) - res(zm)) / (2 * h[k])
+    for rows in (~is_mu, is_mu):
+        for cols in (~is_mu, is_mu):
+            A, B = Kc[np.ix_(rows, cols)], Kfd[np.ix_(rows, cols)]
+            assert np.abs(A - B).max() <= 1e-6 * np.abs(B).max()
+
+
+def test_coupled_backends_agree():
+    out = []
+    for spec in ("taichi:cpu", "warp:cpu"):
+        d, pat, asm, x, mu = _setup(spec)
+        R, K = asm.assemble(x, mu, DT, True)
+        out.append((R, K, asm.phi))
+    (R1, K1, p1), (R2, K2, p2) = out
+    for a, b in ((R1[0::4], R2[0::4]), (R1[3::4], R2[3::4]), (K1, K2), (p1, p2)):
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max()
+
+
+def test_discrete_solvent_balance(backend):
+    """Sum over nodes of the mu-residuals is the storage rate: diffusion only moves solvent."""
+    d, pat, asm, x, mu = _setup(backend)
+    R, _ = asm.assemble(x, mu, DT, False)
+    phi = asm.phi
+    Td = 1.0 / 0.999 ** (-1 / 3)
+    C = Td * (1 / phi - 1) / GEL.omega
+    Cn = Td * (1 / 0.35 - 1) / GEL.omega
+    w = d.wq * d.ref[..., 6] * 0.999 ** (2 / 3)
+    storage = np.sum(w * (C - Cn) / DT)
+    assert abs(R[3::4].sum() - storage) <= 1e-12 * np.abs(R[3::4]).sum()
