@@ -8,7 +8,7 @@ from .nurbs.element_data import edge_basis
 
 
 class _Edge:
-    def __init__(self, disc, side):
+    def __init__(self, disc, pattern, side):
         eb = edge_basis(disc.surface, side)
         self.conn = eb.conn.astype(np.int64)
         self.R = eb.R
@@ -16,20 +16,22 @@ class _Edge:
         self.cross = 1 - eb.tangent_dir                 # parametric direction across the edge
         Xt = np.einsum("egn,enk->egk", eb.dR[..., eb.tangent_dir], disc.X[self.conn])
         self.ds = eb.wq * np.linalg.norm(Xt, axis=-1)   # reference length weights
-        self.blocks = disc.pattern.block_index(self.conn)
+        self.block = pattern.block
+        self.blocks = pattern.block_index(self.conn)[..., :3, :3]
+        self.dofs = (self.block * self.conn[..., None] + np.arange(3)).ravel()
 
 
 class EdgeForce:
     """Dead traction `force` [N/mm] per unit initial length on `side`."""
 
-    def __init__(self, disc, side, force):
-        self.edge = _Edge(disc, side)
+    def __init__(self, disc, pattern, side, force):
+        self.edge = _Edge(disc, pattern, side)
         self.force = np.asarray(force, dtype=float)
 
     def add(self, x, factor, R, K):
         e = self.edge
         f = np.einsum("egn,eg->en", e.R, e.ds)[..., None] * (factor * self.force)
-        np.add.at(R, (3 * e.conn[..., None] + np.arange(3)).ravel(), -f.ravel())
+        np.add.at(R, e.dofs, -f.ravel())
 
 
 class EdgeMoment:
@@ -38,8 +40,8 @@ class EdgeMoment:
     W = int m theta ds, theta = atan2(a_c . e3, a_c . e1), e3 = axis x e1.  Conservative, so a
     pure moment rolls a strip into an exact circle."""
 
-    def __init__(self, disc, side, axis, moment):
-        self.edge = _Edge(disc, side)
+    def __init__(self, disc, pattern, side, axis, moment):
+        self.edge = _Edge(disc, pattern, side)
         ax = np.asarray(axis, dtype=float)
         ax /= np.linalg.norm(ax)
         trial = np.eye(3)[np.argmin(np.abs(ax))]
@@ -61,7 +63,7 @@ class EdgeMoment:
         hess /= (rho * rho)[..., None, None]
         mds = factor * self.moment * e.ds
         r = np.einsum("eg,egn,egk->enk", mds, Nc, grad)
-        np.add.at(R, (3 * e.conn[..., None] + np.arange(3)).ravel(), -r.ravel())
+        np.add.at(R, e.dofs, -r.ravel())
         if K is not None:
             k = np.einsum("eg,ega,egb,egij->eabij", mds, Nc, Nc, hess)
             np.add.at(K, e.blocks.ravel(), -k.ravel())

@@ -23,21 +23,28 @@ def _components(components):
 class ShellModel:
     """Kirchhoff-Love shell on one NURBS patch with a fixed-phi point law (F2, F4, F6, F8).
 
+    The state is the control points x (n_cp, 3); `block` = 3 dofs per control point.
+
     Loads scale with the load factor lf of the solver: follower pressure, dead body force per
     unit initial area, dead point forces, edge tractions and edge moments, and prescribed
     displacements of constrained dofs."""
+
+    block = 3
 
     def __init__(self, surface, material, section, backend=None, device=None, ngauss=None, threads=None):
         self.surface, self.material, self.section = surface, material, section
         self.disc = discretize(surface, ngauss)
         self.backend = get_backend(backend, device, threads)
-        self.assembler = ShellAssembler(self.disc, material, section, self.backend)
-        self.constraints = Constraints(self.disc.ndof)
+        self.assembler = self._make_assembler()
+        self.constraints = Constraints(self.block * self.disc.n_nodes)
         self.pressure = 0.0
         self.body_force = np.zeros(3)
-        self.point_forces = np.zeros(self.disc.ndof)
+        self.point_forces = np.zeros(self.block * self.disc.n_nodes)
         self.edge_loads = []
         self._reduced = None
+
+    def _make_assembler(self):
+        return ShellAssembler(self.disc, self.material, self.section, self.backend)
 
     # --- boundary conditions (F8) -------------------------------------------------
     def _side(self, side, layer=0):
@@ -50,7 +57,7 @@ class ShellModel:
         nodes = np.atleast_1d(np.asarray(nodes, dtype=np.int64))
         vals = np.broadcast_to(np.asarray(value, dtype=float), (len(components),))
         for c, v in zip(_components(components), vals):
-            self.constraints.fix(3 * nodes + c, v)
+            self.constraints.fix(self.block * nodes + c, v)
         self._reduced = None
 
     def fix(self, side, components="xyz", layer=0, value=0.0):
@@ -71,7 +78,7 @@ class ShellModel:
         self.fix_nodes(edge, normal)
         for c in range(3):
             if c != k:
-                self.constraints.tie(3 * inner + c, 3 * edge + c)
+                self.constraints.tie(self.block * inner + c, self.block * edge + c)
         self._reduced = None
 
     def rigid_diaphragm(self, side, normal):
@@ -90,25 +97,30 @@ class ShellModel:
 
     def add_point_force(self, node, force):
         """Dead force [N] at a control point."""
-        self.point_forces[3 * int(node): 3 * int(node) + 3] += np.asarray(force, dtype=float)
+        b = self.block * int(node)
+        self.point_forces[b: b + 3] += np.asarray(force, dtype=float)
 
     def add_edge_force(self, side, force):
         """Dead traction [N/mm] per unit initial length on a side."""
         self._side(side)
-        self.edge_loads.append(EdgeForce(self.disc, side, force))
+        self.edge_loads.append(EdgeForce(self.disc, self.assembler.pattern, side, force))
 
     def add_edge_moment(self, side, axis, moment):
         """Moment [N mm/mm] per unit initial length on a side about a fixed axis."""
         self._side(side)
-        self.edge_loads.append(EdgeMoment(self.disc, side, axis, moment))
+        self.edge_loads.append(EdgeMoment(self.disc, self.assembler.pattern, side, axis, moment))
 
     # --- evaluation ---------------------------------------------------------------
     @property
     def reduced(self):
         """Full-to-free dof reduction (rebuilt only when constraints change)."""
         if self._reduced is None:
-            self._reduced = ReducedSystem(self.disc.pattern, self.constraints.reduction())
+            self._reduced = ReducedSystem(self.assembler.pattern, self.constraints.reduction())
         return self._reduced
+
+    def field_masks(self):
+        """(name, mask over the reduced dofs) of each field of the convergence test."""
+        return [("x", np.ones(self.reduced.n, dtype=bool))]
 
     def apply_prescribed(self, x, lf):
         """Set the constrained components of x (n_cp, 3) to X + lf * prescribed value."""

@@ -1,10 +1,11 @@
 """Newton-Raphson with backtracking line search on a reduced (free-dof) system (DESIGN: tangents).
 
-Convergence test (stated): a solve converges when the free-dof residual satisfies
-  ||r||_2 <= max(rtol * scale, atol),  scale = max(||r_0||_2, ||f_ext||_2),
+Convergence test (stated), per field (x; and mu for the gel): a solve converges when every
+field's free-dof residual satisfies
+  ||r_f||_2 <= max(rtol * scale_f, atol),  scale_f = max(||r_f,0||_2, ||f_ext,f||_2),
 or, once round-off bounds the residual (stiff materials at small loads), when
-  ||du||_inf <= utol * max(||x - x_0||_inf, 1e-12 L_ref)  and  ||r||_2 <= 1e-4 scale
-(x_0: the start of the solve, L_ref: the model size).
+  ||du_f||_inf <= utol * ||z_f - z_f,0||_inf  and  ||r_f||_2 <= 1e-4 scale_f
+(z_0: the state at the start of the solve).
 """
 import math
 from dataclasses import dataclass, field
@@ -55,6 +56,22 @@ class NewtonFailure(RuntimeError):
     def __init__(self, message, log):
         super().__init__(message)
         self.log = log
+
+
+def _converged(r, du, moved, fields, scales, opt):
+    """The per-field test of the module docstring; `du` is None before the first update."""
+    for (_, m), scale in zip(fields, scales):
+        rf = np.linalg.norm(r[m])
+        if du is None:
+            if rf > opt.atol:
+                return False
+            continue
+        small_r = rf <= max(opt.rtol * scale, opt.atol)
+        stalled = (np.abs(du[m]).max(initial=0.0) <= opt.utol * np.abs(moved[m]).max(initial=0.0)
+                   and rf <= 1e-4 * scale)
+        if not (small_r or stalled):
+            return False
+    return True
 
 
 def line_search(model, x, dfull, du, r, lf, opt):
@@ -108,27 +125,21 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
     `model` provides residual(x, lf, want_K), reduced (a ReducedSystem), external_force(lf)."""
     opt = options or NewtonOptions()
     red = model.reduced
+    fields = model.field_masks()
     log = NewtonLog()
-    lref = float(np.ptp(model.disc.X, axis=0).max()) or 1.0
-    fscale = np.linalg.norm(red.vector(model.external_force(lf)))
+    fext = red.vector(model.external_force(lf))
     R, K = model.residual(x, lf, True)
     r = red.vector(R)
     rnorm = np.linalg.norm(r)
-    scale = max(rnorm, fscale)
+    scales = [max(np.linalg.norm(r[m]), np.linalg.norm(fext[m])) for _, m in fields]
     log.residuals.append(rnorm)
-    du_inf = np.inf
-    x0 = x.copy()
+    moved = np.zeros(red.n)
+    du = None
     for it in range(opt.max_iter + 1):
         if not math.isfinite(rnorm):
             log.message = f"non-finite residual at iteration {it}"
             raise NewtonFailure(log.message, log)
-        if it == 0:
-            done = rnorm <= opt.atol
-        else:
-            moved = float(np.abs(x - x0).max())
-            done = rnorm <= max(opt.rtol * scale, opt.atol) or (
-                du_inf <= opt.utol * max(moved, 1e-12 * lref) and rnorm <= 1e-4 * scale)
-        if done:
+        if _converged(r, du, moved, fields, scales, opt):
             log.converged = True
             return x, log
         if it == opt.max_iter:
@@ -139,18 +150,21 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
         except LinearSolverError as exc:
             log.message = str(exc)
             raise NewtonFailure(log.message, log) from exc
-        dfull = red.expand(du).reshape(-1, 3)
+        dfull = red.expand(du).reshape(x.shape)
         alpha = line_search(model, x, dfull, du, r, lf, opt) if opt.line_search else 1.0
         x += alpha * dfull
-        du_inf = float(np.abs(alpha * du).max()) if du.size else 0.0
+        du = alpha * du
+        moved += du
         R, K = model.residual(x, lf, True)
         r = red.vector(R)
         rnorm = np.linalg.norm(r)
+        du_inf = float(np.abs(du).max()) if du.size else 0.0
         log.residuals.append(rnorm)
         log.increments.append(du_inf)
         log.steps.append(alpha)
         if log_fn:
             log_fn(f"  newton {it + 1:2d}: |r| = {rnorm:.3e}  |du|inf = {du_inf:.3e}  alpha = {alpha:g}")
-    log.message = (f"no convergence in {opt.max_iter} iterations (|r| = {rnorm:.3e}, "
-                   f"target {max(opt.rtol * scale, opt.atol):.3e})")
+    log.message = (f"no convergence in {opt.max_iter} iterations (|r| = {rnorm:.3e}; per field "
+                   + ", ".join(f"{n}: {np.linalg.norm(r[m]):.3e} of scale {s:.3e}"
+                               for (n, m), s in zip(fields, scales)) + ")")
     raise NewtonFailure(log.message, log)
