@@ -1,0 +1,93 @@
+"""Swelling gel shell on one NURBS patch: coupled (x, mu) unknowns (FORMULATION F3-F8).
+
+The state z has shape (n_cp, 4): control points and nodal chemical potential mu [N mm/mol].
+The initial configuration X is the gel swollen isotropically to phi0 (lambda0 = phi0^(-1/3)),
+stress-free and in chemical equilibrium at mu_i = mu_loc(phi0) (F3, F8).  Solvent-contact
+sides carry mu_bar(t) = mu0 + (mu_i - mu0) exp(-t/t_d) (F8, paper Eq. 107 corrected).
+"""
+import math
+
+import numpy as np
+
+from .assembly import GelAssembler
+from .materials import Gel, Section
+from .model import ShellModel
+from .sparsity import build_block_pattern
+
+
+class GelModel(ShellModel):
+    """Coupled chemo-mechanical Kirchhoff-Love gel shell (F3-F8)."""
+
+    block = 4
+
+    def __init__(self, surface, material, thickness, phi0=0.999, mu0=0.0, t_d=300.0, n_thickness=5,
+                 backend=None, device=None, ngauss=None, threads=None):
+        if not isinstance(material, Gel):
+            raise ValueError("material must be a gelkernels.materials.Gel")
+        if not (0.0 < phi0 < 1.0):
+            raise ValueError(f"phi0 must lie in (0, 1), got {phi0!r}")
+        if not (math.isfinite(t_d) and t_d > 0):
+            raise ValueError(f"t_d must be a finite number > 0 [s], got {t_d!r}")
+        if not math.isfinite(mu0):
+            raise ValueError(f"mu0 must be finite [N mm/mol], got {mu0!r}")
+        self.phi0, self.mu0, self.t_d = float(phi0), float(mu0), float(t_d)
+        self.mu_i = material.mu_free(self.phi0)
+        self.dt = 1.0
+        section = Section(thickness, n_thickness, lambda0=self.phi0 ** (-1.0 / 3.0), phi=self.phi0)
+        super().__init__(surface, material, section, backend, device, ngauss, threads)
+        self._mu_nodes = np.zeros(0, dtype=np.int64)
+
+    def _make_assembler(self):
+        pattern = build_block_pattern(self.disc.conn, self.disc.n_nodes, block=4)
+        return GelAssembler(self.disc, self.material, self.section, self.backend, pattern)
+
+    # --- chemical boundary conditions (F8) -----------------------------------------
+    def solvent_contact(self, side):
+        """Side in contact with the solvent: mu = mu_bar(t) on its control points."""
+        nodes = self._side(side)
+        self.constraints.fix(4 * nodes + 3, 0.0)
+        self._mu_nodes = np.union1d(self._mu_nodes, nodes)
+        self._reduced = None
+
+    def mu_bar(self, t):
+        """Prescribed chemical potential on solvent-contact sides at time t [s]."""
+        return self.mu0 + (self.mu_i - self.mu0) * math.exp(-t / self.t_d)
+
+    # --- state and evaluation --------------------------------------------------------
+    def initial_state(self):
+        """z0 = (X, mu_i) and the quadrature-point phi history (all phi0)."""
+        z = np.column_stack([self.disc.X, np.full(self.disc.n_nodes, self.mu_i)])
+        return z, np.full(self.disc.wq.shape, self.phi0)
+
+    def apply_prescribed(self, z, t):
+        """Prescribed displacements and mu_bar(t) on the constrained dofs of z (n_cp, 4)."""
+        d, v = self.constraints.prescribed()
+        zf = z.reshape(-1)
+        mech = d % 4 != 3
+        X = self.disc.X
+        zf[d[mech]] = X[d[mech] // 4, d[mech] % 4] + v[mech]
+        zf[d[~mech]] = self.mu_bar(t)
+        return z
+
+    def external_force(self, t):
+        return self.point_forces.copy()
+
+    def residual(self, z, t=0.0, want_K=True):
+        """Coupled residual (block 4) and tangent data at state z for the current step dt."""
+        R, K = self.assembler.assemble(z[:, :3], z[:, 3], self.dt, want_K)
+        R -= self.point_forces
+        for load in self.edge_loads:
+            load.add(z[:, :3], 1.0, R, K)
+        return R, K
+
+    def field_masks(self):
+        red = self.reduced
+        is_mu = np.zeros(red.n, dtype=bool)
+        is_mu[red.free_red[red.free_full % 4 == 3]] = True
+        return [("x", ~is_mu), ("mu", is_mu)]
+
+    def solvent_content(self, phi):
+        """Total solvent in the shell [mol] from quadrature-point phi (F3): int C(phi) dA_hat."""
+        Td = self.section.dry_thickness
+        w = self.disc.wq * self.disc.ref[..., 6] / self.section.lambda0 ** 2
+        return float(np.sum(w * Td * (1.0 / phi - 1.0) / self.material.omega))

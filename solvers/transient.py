@@ -1,0 +1,86 @@
+"""Backward-Euler time stepping of the coupled gel model with adaptive dt (FORMULATION F8).
+
+Each step solves the monolithic (x, mu) system by Newton.  A step that fails (Newton, linear
+solver or the local phi solve) is retried with dt halved; after easy steps (at most
+`easy_iterations` Newton iterations) dt grows by `grow`, up to dt_max.  Output times are hit
+exactly.  Every accepted step is kept, so a run that must give up returns what it computed.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gelkernels.assembly import LocalSolveError
+
+from .linear import make_linear_solver
+from .newton import NewtonFailure, NewtonOptions, newton_solve
+
+
+@dataclass
+class TransientResult:
+    """States at the output times, and the step log (t, dt, Newton iterations) of every step."""
+
+    times: list = field(default_factory=list)
+    states: list = field(default_factory=list)
+    phi: list = field(default_factory=list)
+    reactions: list = field(default_factory=list)
+    step_log: list = field(default_factory=list)
+    influx: float = 0.0            # time-integrated solvent influx through mu-Dirichlet dofs [mol]
+    completed: bool = False
+    message: str = ""
+    info: dict = field(default_factory=dict)
+
+
+def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_max=None, grow=1.5,
+                    easy_iterations=5, linear_solver="direct", newton=None, log_fn=None):
+    """Integrate the gel model from its initial state to t_end [s]; see the module docstring."""
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+    if not (math.isfinite(dt0) and 0 < dt_min <= dt0):
+        raise ValueError(f"dt0 must satisfy 0 < dt_min <= dt0, got dt0={dt0!r}, dt_min={dt_min!r}")
+    outs = sorted(set(float(t) for t in (output_times if output_times is not None else [t_end])))
+    if outs[0] <= 0 or outs[-1] > t_end:
+        raise ValueError(f"output_times must lie in (0, t_end], got {outs}")
+    dt_max = dt_max or t_end
+    linear = make_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
+    opts = newton or NewtonOptions(rtol=1e-9)
+    res = TransientResult(info={**model.info(), "linear_solver": linear.name})
+    z, phi_n = model.initial_state()
+    model.assembler.set_history(phi_n)
+    mu_dofs = np.array([d for d in model.constraints.fixed if d % 4 == 3], dtype=np.int64)
+    t, dt, k_out = 0.0, float(dt0), 0
+    while t < t_end * (1 - 1e-12):
+        step = min(dt, outs[k_out] - t) if k_out < len(outs) else min(dt, t_end - t)
+        model.dt = step
+        model.assembler.set_history(phi_n)
+        trial = model.apply_prescribed(z.copy(), t + step)
+        try:
+            trial, log = newton_solve(model, trial, t + step, linear, opts, None)
+        except (NewtonFailure, LocalSolveError) as exc:
+            dt = 0.5 * step
+            if log_fn:
+                log_fn(f"t = {t:g} s: step {step:g} s failed ({exc}); retrying with {dt:g} s")
+            if dt < dt_min:
+                res.message = f"gave up at t = {t:g} s: dt below dt_min = {dt_min:g} s ({exc})"
+                return res
+            continue
+        R, _ = model.residual(trial, t + step, False)
+        res.influx += step * float(R[mu_dofs].sum())
+        z, t = trial, t + step
+        phi_n = model.assembler.phi
+        res.step_log.append((t, step, log.iterations))
+        if log_fn:
+            log_fn(f"t = {t:9.2f} s  dt = {step:8.3f} s  newton {log.iterations}")
+        if k_out < len(outs) and abs(t - outs[k_out]) <= 1e-9 * max(1.0, t):
+            res.times.append(t)
+            res.states.append(z.copy())
+            res.phi.append(phi_n.copy())
+            reac = np.zeros_like(R)
+            d = np.fromiter(model.constraints.fixed.keys(), dtype=np.int64)
+            reac[d] = R[d]
+            res.reactions.append(reac)
+            k_out += 1
+        if log.iterations <= easy_iterations:
+            dt = min(step * grow, dt_max) if step >= dt else dt
+    res.completed = True
+    return res

@@ -1,0 +1,64 @@
+"""Transient swelling of gel sheets (FORMULATION F3-F8) against Flory-Rehner equilibria, solvent
+conservation over a large-deformation transient, and backend agreement."""
+import numpy as np
+import pytest
+
+from gelkernels.gel_model import GelModel
+from gelkernels.materials import Gel
+from gelkernels.nurbs.geometry import rectangle
+from solvers.transient import solve_transient
+
+# a larger diffusivity than the paper's 5e-3 mm^2/s only shortens the approach to equilibrium
+FAST = Gel(0.1, 0.1, diffusivity=1.0)
+
+
+def _sheet(backend, side=2.0):
+    m = GelModel(rectangle(side, side, nx=4, ny=4), FAST, 0.2, backend=backend)
+    for s in ("u0", "u1", "v0", "v1"):
+        m.solvent_contact(s)
+    m.fix_nodes(np.arange(m.disc.n_nodes), "z")
+    return m
+
+
+def test_free_swelling_equilibrium_and_conservation(backend):
+    """Free isotropic swelling at mu0 = 0: phi = 0.05606 and in-plane stretch (from dry) 2.6129
+    within 0.2%; the solvent gained equals the integrated boundary influx to 1e-8."""
+    m = _sheet(backend)
+    m.fix("u0", "x")
+    m.fix("v0", "y")
+    res = solve_transient(m, 2.0e4, output_times=[5.0e3, 2.0e4], dt0=1.0)
+    assert res.completed
+    phi = res.phi[-1]
+    assert np.all(np.abs(phi / 0.05606 - 1) < 2e-3)
+    stretch = np.ptp(res.states[-1][:, 0]) / 2.0 * m.section.lambda0
+    assert abs(stretch / 2.6129 - 1) < 2e-3
+    gained = m.solvent_content(phi) - m.solvent_content(np.full_like(phi, m.phi0))
+    assert abs(gained - res.influx) <= 1e-8 * abs(gained)
+    assert max(it for _, _, it in res.step_log) <= 8
+
+
+def test_layer_held_in_plane_swells_through_thickness(backend):
+    """In-plane stretch held at 1 from the dry state: phi = 0.20073 (J = 4.9819) within 0.2%."""
+    m = _sheet(backend)
+    nodes = np.arange(m.disc.n_nodes)
+    shrink = m.disc.X * (1.0 / m.section.lambda0 - 1.0)       # back to the dry in-plane size
+    for c in (0, 1):
+        m.constraints.fix(4 * nodes + c, shrink[:, c])
+    res = solve_transient(m, 2.0e4, dt0=1.0)
+    assert res.completed
+    assert np.all(np.abs(res.phi[-1] / 0.20073 - 1) < 2e-3)
+    assert np.all(np.abs(1 / res.phi[-1] / 4.9819 - 1) < 2e-3)
+
+
+def test_transient_backends_agree():
+    out = []
+    for spec in ("taichi:cpu", "warp:cpu"):
+        m = _sheet(spec)
+        m.fix("u0", "x")
+        m.fix("v0", "y")
+        out.append(solve_transient(m, 600.0, output_times=[300.0, 600.0], dt0=5.0))
+    a, b = out
+    assert [s[2] for s in a.step_log] == [s[2] for s in b.step_log]
+    for za, zb in zip(a.states, b.states):
+        assert np.abs(za[:, :3] - zb[:, :3]).max() <= 1e-8 * np.abs(za[:, :3]).max()
+        assert np.abs(za[:, 3] - zb[:, 3]).max() <= 1e-8 * np.abs(za[:, 3]).max()
