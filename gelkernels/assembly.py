@@ -94,15 +94,19 @@ class GelAssembler(_Uploaded):
 
     def assemble(self, x, mu, dt, want_K=True):
         """Residual (block 4: R_x, R_mu per node) and tangent data at control points x and
-        nodal chemical potentials mu; raises when a local phi solve failed (F5)."""
+        nodal chemical potentials mu; raises when a local phi solve failed (F5).
+
+        The mu-rows are the F7 balance multiplied by dt (time-integrated form):
+        R_mu = int N (C - C_n) dA + dt int grad N . M grad mu dA  [mol], so their round-off
+        floor does not grow as dt is cut back; the Dirichlet reactions are solvent amounts."""
         b, s = self.backend, self._static
         wk = self._start(x, want_K)
         b.assign(self._mu, np.asarray(mu, dtype=np.float64))
         b.launch(self._gel, self.dim,
                  [self._x, self._mu, s["conn"], s["R"], s["dR"], s["ddR"], s["wq"], s["ref"],
                   self._phi_n, self._phi, self._status, s["prm"], s["sq"],
-                  float(self.section.dry_thickness), float(self.section.lambda0), float(dt),
-                  float(self.mobility), wk, s["rowptr"], s["kpos"], self._Rv, self._Kv])
+                  float(self.section.dry_thickness), float(self.section.lambda0), 1.0,
+                  float(self.mobility * dt), wk, s["rowptr"], s["kpos"], self._Rv, self._Kv])
         status = b.numpy(self._status)
         if np.any(status < 0.5):
             e, g = np.argwhere(status < 0.5)[0]

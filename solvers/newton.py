@@ -3,8 +3,10 @@
 Convergence test (stated), per field (x; and mu for the gel): a solve converges when every
 field's free-dof residual satisfies
   ||r_f||_2 <= max(rtol * scale_f, atol),  scale_f = max(||r_f,0||_2, ||f_ext,f||_2),
-or, once round-off bounds the residual (stiff materials at small loads), when
-  ||du_f||_inf <= utol * ||z_f - z_f,0||_inf  and  ||r_f||_2 <= 1e-4 scale_f
+or, once round-off bounds the residual (stiff materials at small loads, small signals), when
+  ||r_f||_2 <= 1e-4 scale_f  and one of: ||du_f||_inf <= utol ||z_f - z_f,0||_inf;
+  ||du_f||_inf <= 1e-13 ||z_f||_inf (the round-off of the state); or the last iteration did
+  not halve ||r_f|| (no progress left at round-off; Newton at 1e-4 would square it)
 (z_0: the state at the start of the solve).
 """
 import math
@@ -20,17 +22,19 @@ class NewtonOptions:
     """Tolerances and limits of one Newton solve."""
 
     rtol: float = 1e-10
-    atol: float = 1e-14
+    atol: float = 0.0
     utol: float = 1e-8
     max_iter: int = 30
     line_search: bool = False
     max_backtracks: int = 6
 
     def __post_init__(self):
-        for name in ("rtol", "atol", "utol"):
+        for name in ("rtol", "utol"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"newton.{name} must be > 0, got {v!r}")
+        if not (math.isfinite(self.atol) and self.atol >= 0):
+            raise ValueError(f"newton.atol must be >= 0, got {self.atol!r}")
         if self.max_iter < 1:
             raise ValueError(f"newton.max_iter must be >= 1, got {self.max_iter!r}")
 
@@ -58,7 +62,7 @@ class NewtonFailure(RuntimeError):
         self.log = log
 
 
-def _converged(r, du, moved, fields, scales, opt):
+def _converged(r, r_prev, du, moved, zabs, fields, scales, opt):
     """The per-field test of the module docstring; `du` is None before the first update."""
     for (_, m), scale in zip(fields, scales):
         rf = np.linalg.norm(r[m])
@@ -66,10 +70,13 @@ def _converged(r, du, moved, fields, scales, opt):
             if rf > opt.atol:
                 return False
             continue
-        small_r = rf <= max(opt.rtol * scale, opt.atol)
-        stalled = (np.abs(du[m]).max(initial=0.0) <= opt.utol * np.abs(moved[m]).max(initial=0.0)
-                   and rf <= 1e-4 * scale)
-        if not (small_r or stalled):
+        if rf <= max(opt.rtol * scale, opt.atol):
+            continue
+        du_f = np.abs(du[m]).max(initial=0.0)
+        at_roundoff = (du_f <= opt.utol * np.abs(moved[m]).max(initial=0.0)
+                       or du_f <= 1e-13 * zabs[m].max(initial=0.0)
+                       or rf >= 0.5 * np.linalg.norm(r_prev[m]))
+        if not (rf <= 1e-4 * scale and at_roundoff):
             return False
     return True
 
@@ -135,11 +142,14 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
     log.residuals.append(rnorm)
     moved = np.zeros(red.n)
     du = None
+    r_prev = r
     for it in range(opt.max_iter + 1):
         if not math.isfinite(rnorm):
             log.message = f"non-finite residual at iteration {it}"
             raise NewtonFailure(log.message, log)
-        if _converged(r, du, moved, fields, scales, opt):
+        zabs = np.zeros(red.n)
+        zabs[red.free_red] = np.abs(x.reshape(-1)[red.free_full])
+        if _converged(r, r_prev, du, moved, zabs, fields, scales, opt):
             log.converged = True
             return x, log
         if it == opt.max_iter:
@@ -156,7 +166,7 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
         du = alpha * du
         moved += du
         R, K = model.residual(x, lf, True)
-        r = red.vector(R)
+        r_prev, r = r, red.vector(R)
         rnorm = np.linalg.norm(r)
         du_inf = float(np.abs(du).max()) if du.size else 0.0
         log.residuals.append(rnorm)

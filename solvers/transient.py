@@ -65,7 +65,7 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
                 return res
             continue
         R, _ = model.residual(trial, t + step, False)
-        res.influx += step * float(R[mu_dofs].sum())
+        res.influx += float(R[mu_dofs].sum())   # mu-rows are time-integrated (mol)
         z, t = trial, t + step
         phi_n = model.assembler.phi
         res.step_log.append((t, step, log.iterations))

@@ -63,7 +63,8 @@ def test_coupled_backends_agree():
 
 
 def test_discrete_solvent_balance(backend):
-    """Sum over nodes of the mu-residuals is the storage rate: diffusion only moves solvent."""
+    """Sum over nodes of the (time-integrated) mu-residuals is the storage change: diffusion
+    only moves solvent."""
     d, pat, asm, x, mu = _setup(backend)
     R, _ = asm.assemble(x, mu, DT, False)
     phi = asm.phi
@@ -72,4 +73,4 @@ def test_discrete_solvent_balance(backend):
     Cn = Td * (1 / 0.35 - 1) / GEL.omega
     w = d.wq * d.ref[..., 6] * 0.999 ** (2 / 3)
     storage = np.sum(w * (C - Cn) / DT)
-    assert abs(R[3::4].sum() - storage) <= 1e-12 * np.abs(R[3::4]).sum()
+    assert abs(R[3::4].sum() - storage * DT) <= 1e-12 * np.abs(R[3::4]).sum()

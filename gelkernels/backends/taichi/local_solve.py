@@ -1,7 +1,8 @@
 """Per-quadrature-point solve for phi given mu (FORMULATION F5), Taichi.
 
 phi is the root of omega_phi = Psi_phi - mu C'(phi) = 0, C(phi) = T_d (1/phi - 1)/Omega, found
-by safeguarded Newton inside a bracket [lo, hi] that only shrinks.  A trial phi at which the
+by safeguarded Newton inside a bracket [lo, hi] that only shrinks, to |dphi| <= 2e-15 phi
+(F5 asks 1e-13; near the dry state 1 - phi ~ 1e-3 carries the signal, hence tighter).  A trial phi at which the
 metric g(s) = a - 2 T~(phi) s b is not positive definite at a thickness Gauss point is
 inadmissible and counts as "phi too small".  Also: point kernels that evaluate the packed
 derivatives and the local solve on arrays of point states (tests, output).
@@ -10,7 +11,7 @@ import taichi as ti
 
 from .types import f64, nd1, nd2, nd3, vec3, vec4
 
-PHI_RTOL = 1e-13
+PHI_RTOL = 2e-15
 MAX_ITER = 200
 
 
