@@ -81,10 +81,16 @@ class GelModel(ShellModel):
         return R, K
 
     def field_masks(self):
+        """x and mu fields; their round-off floors: 1e-13 G T L [N] for forces and 1e-13 of the
+        solvent a fully swollen dry layer could hold, T_d A / Omega [mol], for the mu-rows."""
         red = self.reduced
         is_mu = np.zeros(red.n, dtype=bool)
         is_mu[red.free_red[red.free_full % 4 == 3]] = True
-        return [("x", ~is_mu), ("mu", is_mu)]
+        L = float(np.ptp(self.disc.X, axis=0).max())
+        area = float(np.sum(self.disc.wq * self.disc.ref[..., 6]))
+        T = self.section.thickness
+        return [("x", ~is_mu, 1e-13 * self.material.shear_modulus * T * L),
+                ("mu", is_mu, 1e-13 * T * area / self.material.omega)]
 
     def solvent_content(self, phi):
         """Total solvent in the shell [mol] from quadrature-point phi (F3): int C(phi) dA_hat."""

@@ -119,8 +119,9 @@ class ShellModel:
         return self._reduced
 
     def field_masks(self):
-        """(name, mask over the reduced dofs) of each field of the convergence test."""
-        return [("x", np.ones(self.reduced.n, dtype=bool))]
+        """(name, mask over the reduced dofs, round-off floor of its residual) of each field of
+        the convergence test."""
+        return [("x", np.ones(self.reduced.n, dtype=bool), 0.0)]
 
     def apply_prescribed(self, x, lf):
         """Set the constrained components of x (n_cp, 3) to X + lf * prescribed value."""

@@ -2,7 +2,8 @@
 
 Convergence test (stated), per field (x; and mu for the gel): a solve converges when every
 field's free-dof residual satisfies
-  ||r_f||_2 <= max(rtol * scale_f, atol),  scale_f = max(||r_f,0||_2, ||f_ext,f||_2),
+  ||r_f||_2 <= max(rtol * scale_f, atol, floor_f),  scale_f = max(||r_f,0||_2, ||f_ext,f||_2),
+(floor_f: the model's round-off level of that field's residual, e.g. 1e-13 G T L for forces),
 or, once round-off bounds the residual (stiff materials at small loads, small signals), when
   ||r_f||_2 <= 1e-4 scale_f  and one of: ||du_f||_inf <= utol ||z_f - z_f,0||_inf;
   ||du_f||_inf <= 1e-13 ||z_f||_inf (the round-off of the state); or the last iteration did
@@ -64,13 +65,13 @@ class NewtonFailure(RuntimeError):
 
 def _converged(r, r_prev, du, moved, zabs, fields, scales, opt):
     """The per-field test of the module docstring; `du` is None before the first update."""
-    for (_, m), scale in zip(fields, scales):
+    for (_, m, floor), scale in zip(fields, scales):
         rf = np.linalg.norm(r[m])
         if du is None:
-            if rf > opt.atol:
+            if rf > max(opt.atol, floor):
                 return False
             continue
-        if rf <= max(opt.rtol * scale, opt.atol):
+        if rf <= max(opt.rtol * scale, opt.atol, floor):
             continue
         du_f = np.abs(du[m]).max(initial=0.0)
         at_roundoff = (du_f <= opt.utol * np.abs(moved[m]).max(initial=0.0)
@@ -138,7 +139,7 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
     R, K = model.residual(x, lf, True)
     r = red.vector(R)
     rnorm = np.linalg.norm(r)
-    scales = [max(np.linalg.norm(r[m]), np.linalg.norm(fext[m])) for _, m in fields]
+    scales = [max(np.linalg.norm(r[m]), np.linalg.norm(fext[m])) for _, m, _ in fields]
     log.residuals.append(rnorm)
     moved = np.zeros(red.n)
     du = None
@@ -176,5 +177,5 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
             log_fn(f"  newton {it + 1:2d}: |r| = {rnorm:.3e}  |du|inf = {du_inf:.3e}  alpha = {alpha:g}")
     log.message = (f"no convergence in {opt.max_iter} iterations (|r| = {rnorm:.3e}; per field "
                    + ", ".join(f"{n}: {np.linalg.norm(r[m]):.3e} of scale {s:.3e}"
-                               for (n, m), s in zip(fields, scales)) + ")")
+                               for (n, m, _), s in zip(fields, scales)) + ")")
     raise NewtonFailure(log.message, log)
