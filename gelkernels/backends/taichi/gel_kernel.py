@@ -8,8 +8,8 @@ coupling blocks follow from dphi/dmu = C'/omega_phiphi and dphi/dq = -Psi_phiq/o
 """
 import taichi as ti
 
-from .shell_kernel import (bending_resultant, dof_slot, hessian_times, metrics, node_frame,
-                           node_variation, pair_tangent, surface_geometry)
+from .shell_kernel import (bending_resultant, dof_slot, dry_reference, hessian_times, metrics,
+                           node_frame, node_variation, pair_tangent, surface_geometry)
 from .types import f64, mat25, nd1, nd2, nd3, nd4, ni1, ni2, ni3, vec3, vec4, vec6
 
 BLK = 4
@@ -56,9 +56,10 @@ def make_gel_kernel(integrate, solve_phi):
             aq = vec3(mt[1, 0], mt[1, 1], mt[1, 2])
             bq = vec3(mt[2, 0], mt[2, 1], mt[2, 2])
             jac = mt[3, 0]
-            Ah = vec3(ref[e, g, 0], ref[e, g, 1], ref[e, g, 2]) / (lam0 * lam0)
-            Bh = vec3(ref[e, g, 3], ref[e, g, 4], ref[e, g, 5]) / lam0
-            w = wq[e, g] * ref[e, g, 6] / (lam0 * lam0)
+            dry = dry_reference(ref, wq, e, g, lam0)
+            Ah = vec3(dry[0, 0], dry[0, 1], dry[0, 2])
+            Bh = vec3(dry[1, 0], dry[1, 1], dry[1, 2])
+            w = dry[2, 0]
             mp = vec4(prm[0], prm[1], prm[2], prm[3])
             Omega = prm[3]
             # chemical potential and its parametric gradient at the point

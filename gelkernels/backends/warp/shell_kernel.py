@@ -55,6 +55,18 @@ def metrics(geo: mat53) -> mat43:
 
 
 @wp.func
+def dry_reference(ref: nd3, wq: nd2, e: int, g: int, lam0: f64) -> mat33:
+    """Dry reference data at (e, g) (F3): rows A_hat = A / lam0^2, B_hat = B / lam0 and
+    (w, 0, 0) with w = Gauss weight x dry area density |A1 x A2| / lam0^2."""
+    out = mat33()
+    for i in range(3):
+        out[0, i] = ref[e, g, i] / (lam0 * lam0)
+        out[1, i] = ref[e, g, 3 + i] / lam0
+    out[2, 0] = wq[e, g] * ref[e, g, 6] / (lam0 * lam0)
+    return out
+
+
+@wp.func
 def node_variation(geo: mat53, n: vec3, jac: f64, bq: vec3, dR: nd4, ddR: nd4, e: int, g: int, a: int) -> mat63:
     """D_A: rows d(a11, a22, a12, b11, b22, b12)/d(u_A) (paper Eqs. 13-14)."""
     N1 = dR[e, g, a, 0]
@@ -159,10 +171,10 @@ def make_shell_kernel(integrate):
         aq = vec3(mt[1, 0], mt[1, 1], mt[1, 2])
         bq = vec3(mt[2, 0], mt[2, 1], mt[2, 2])
         jac = mt[3, 0]
-        # dry reference data (F3): A_hat = A / lam0^2, B_hat = B / lam0, dA_hat = dA / lam0^2
-        Ah = vec3(ref[e, g, 0], ref[e, g, 1], ref[e, g, 2]) / (lam0 * lam0)
-        Bh = vec3(ref[e, g, 3], ref[e, g, 4], ref[e, g, 5]) / lam0
-        w = wq[e, g] * ref[e, g, 6] / (lam0 * lam0)
+        dry = dry_reference(ref, wq, e, g, lam0)
+        Ah = vec3(dry[0, 0], dry[0, 1], dry[0, 2])
+        Bh = vec3(dry[1, 0], dry[1, 1], dry[1, 2])
+        w = dry[2, 0]
         mp = vec4(prm[0], prm[1], prm[2], prm[3])
         P = integrate(aq, bq, Ah, Bh, phi[e, g], Td, mp, sq)
         Hr = bending_resultant(geo, n, P)
