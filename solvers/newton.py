@@ -45,6 +45,7 @@ class NewtonLog:
     """Residual and increment norms per iteration of one solve."""
 
     residuals: list = field(default_factory=list)
+    field_residuals: list = field(default_factory=list)   # per iteration: norm of each field
     increments: list = field(default_factory=list)
     steps: list = field(default_factory=list)
     converged: bool = False
@@ -141,6 +142,7 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
     rnorm = np.linalg.norm(r)
     scales = [max(np.linalg.norm(r[m]), np.linalg.norm(fext[m])) for _, m, _ in fields]
     log.residuals.append(rnorm)
+    log.field_residuals.append([float(np.linalg.norm(r[m])) for _, m, _ in fields])
     moved = np.zeros(red.n)
     du = None
     r_prev = r
@@ -171,6 +173,7 @@ def newton_solve(model, x, lf, linear, options=None, log_fn=None):
         rnorm = np.linalg.norm(r)
         du_inf = float(np.abs(du).max()) if du.size else 0.0
         log.residuals.append(rnorm)
+        log.field_residuals.append([float(np.linalg.norm(r[m])) for _, m, _ in fields])
         log.increments.append(du_inf)
         log.steps.append(alpha)
         if log_fn:

@@ -18,13 +18,15 @@ from .newton import NewtonFailure, NewtonOptions, newton_solve
 
 @dataclass
 class TransientResult:
-    """States at the output times, and the step log (t, dt, Newton iterations) of every step."""
+    """States at the output times, the step log (t, dt, Newton iterations) and the Newton log
+    (residual norms per iteration and field) of every accepted step."""
 
     times: list = field(default_factory=list)
     states: list = field(default_factory=list)
     phi: list = field(default_factory=list)
     reactions: list = field(default_factory=list)
     step_log: list = field(default_factory=list)
+    newton_logs: list = field(default_factory=list)
     influx: float = 0.0            # time-integrated solvent influx through mu-Dirichlet dofs [mol]
     completed: bool = False
     message: str = ""
@@ -69,6 +71,7 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
         z, t = trial, t + step
         phi_n = model.assembler.phi
         res.step_log.append((t, step, log.iterations))
+        res.newton_logs.append(log)
         if log_fn:
             log_fn(f"t = {t:9.2f} s  dt = {step:8.3f} s  newton {log.iterations}")
         if k_out < len(outs) and abs(t - outs[k_out]) <= 1e-9 * max(1.0, t):

@@ -35,6 +35,16 @@ def test_free_swelling_equilibrium_and_conservation(backend):
     gained = m.solvent_content(phi) - m.solvent_content(np.full_like(phi, m.phi0))
     assert abs(gained - res.influx) <= 1e-8 * abs(gained)
     assert max(it for _, _, it in res.step_log) <= 8
+    # quadratic convergence of the monolithic Newton, per field, in the asymptotic range
+    pairs = 0
+    for log in res.newton_logs:
+        for f in range(2):
+            r = np.array([fr[f] for fr in log.field_residuals]) / log.field_residuals[0][f]
+            for a, b in zip(r[:-1], r[1:]):
+                if a < 1e-2 and b > 1e-9:     # above the round-off floor of the fields
+                    assert b <= 10.0 * a * a, f"field {f}: {a:.2e} -> {b:.2e}"
+                    pairs += 1
+    assert pairs > 5
 
 
 def test_layer_held_in_plane_swells_through_thickness(backend):
