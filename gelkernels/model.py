@@ -156,4 +156,4 @@ class ShellModel:
         """Backend, device and versions, for results files and logs."""
         return {"backend": self.backend.name, "device": self.backend.device,
                 "backend_version": str(self.backend.version),
-                "n_elements": int(self.disc.n_elements), "n_dofs": int(self.disc.ndof)}
+                "n_elements": int(self.disc.n_elements), "n_dofs": int(self.block * self.disc.n_nodes)}

@@ -1,8 +1,8 @@
 """Linear solvers for the Newton systems, selectable by name (DESIGN: linear solvers).
 
-- "direct": scipy sparse direct.  UMFPACK (scikit-umfpack) when installed, which keeps the
-  symbolic factorisation across calls on the fixed pattern; otherwise SuperLU
-  (scipy.sparse.linalg.splu), whose API cannot reuse a symbolic factorisation.
+- "direct": scipy's sparse LU (SuperLU through scipy.sparse.linalg.splu, MMD ordering on
+  A^T + A).  Its API cannot reuse a symbolic factorisation across calls; scikit-umfpack (which
+  could) does not build on this platform without SuiteSparse, so it is not offered.
 - "amg": pyamg smoothed aggregation with the rigid-body near-nullspace (translations and
   rotations about the current control points) as the preconditioner of scipy CG (symmetric
   tangents) or GMRES (follower loads), on the diagonally scaled system.
@@ -11,47 +11,27 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-try:  # optional fast path
-    import scikits.umfpack as _umfpack  # type: ignore
-except ImportError:  # pragma: no cover - depends on the environment
-    _umfpack = None
-
-
 class LinearSolverError(RuntimeError):
     """A linear solve failed (singular matrix, Krylov method did not converge)."""
 
 
 class DirectSolver:
-    """Sparse LU; reuses the symbolic analysis when the pattern is unchanged (UMFPACK)."""
+    """Sparse LU (SuperLU) of each Newton tangent."""
 
     name = "direct"
+    method = "superlu"
 
     def __init__(self):
-        self._ctx = None
-        self._pattern = None
         self.stats = {"solves": 0}
-
-    @property
-    def method(self):
-        return "umfpack" if _umfpack is not None else "superlu"
 
     def solve(self, K, b, near_nullspace=None):
         K = sp.csc_matrix(K)
         self.stats["solves"] += 1
-        if _umfpack is not None:
-            key = (K.shape, K.nnz, hash(K.indices.tobytes()))
-            if self._pattern != key:
-                self._ctx = _umfpack.UmfpackContext("di")
-                self._ctx.symbolic(K)
-                self._pattern = key
-            self._ctx.numeric(K)
-            x = self._ctx.solve(_umfpack.UMFPACK_A, K, b, autoTranspose=True)
-        else:
-            try:
-                lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A")
-            except RuntimeError as exc:
-                raise LinearSolverError(f"direct solver: {exc}") from exc
-            x = lu.solve(b)
+        try:
+            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A")
+        except RuntimeError as exc:
+            raise LinearSolverError(f"direct solver: {exc}") from exc
+        x = lu.solve(b)
         if not np.all(np.isfinite(x)):
             raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
         return x
