@@ -72,3 +72,27 @@ def test_transient_backends_agree():
     for za, zb in zip(a.states, b.states):
         assert np.abs(za[:, :3] - zb[:, :3]).max() <= 1e-8 * np.abs(za[:, :3]).max()
         assert np.abs(za[:, 3] - zb[:, 3]).max() <= 1e-8 * np.abs(za[:, 3]).max()
+
+
+def test_effective_shear_modulus_of_swollen_sheet(backend):
+    """A sheet swollen isotropically to phi (stress-free, F3) stretched uniaxially at fixed phi
+    behaves as an incompressible neo-Hookean sheet of shear modulus G phi^(1/3): nominal force
+    G phi^(1/3) (lam - lam^-2) W T at small stretch lam (within 0.5%; here to 1e-8)."""
+    from gelkernels.materials import Section
+    from gelkernels.model import ShellModel
+    from solvers.static import solve_static
+
+    phi, G, W, T, Lx = 0.2, 0.1, 1.0, 0.1, 2.0
+    sec = Section(T, 3, lambda0=phi ** (-1.0 / 3.0), phi=phi)
+    m = ShellModel(rectangle(Lx, W, nx=3, ny=2), Gel(G, 0.1), sec, backend=backend)
+    m.fix("u0", "x")
+    m.fix_nodes(np.arange(m.disc.n_nodes), "z")
+    m.fix_nodes([0], "y")
+    R0, _ = m.residual(m.disc.X, 1.0, False)
+    assert np.abs(R0).max() <= 1e-13 * G * T * Lx        # the swollen state is stress-free
+    lam = 1.01
+    m.fix("u1", "x", value=(lam - 1) * Lx)
+    res = solve_static(m, [1.0])
+    F = res.reactions[-1].reshape(-1, 3)[m._side("u1"), 0].sum()
+    expected = G * phi ** (1 / 3) * (lam - lam ** -2) * W * T
+    assert abs(F / expected - 1) <= 1e-8
