@@ -1,0 +1,45 @@
+"""Seed example 9.2: two-dimensional transient swelling of a square gel sheet (one quarter).
+
+Quarter ABCD of a 20 mm x 20 mm sheet (10 mm x 10 mm; the paper gives no size, FORMULATION
+F9.7), thickness T = 1 mm, 10 x 10 quadratic elements, seed gel parameters, phi0 = 0.999.
+Symmetry: the edge AB (x = 0) is fixed in X1 and AD (y = 0) in X2, with the first interior
+control-point rows tied for zero slope; one corner holds z.  The outer edges BD and CD touch
+the solvent (mu_bar(t) of F8) and are traction-free.
+
+Writes out/seed_9_2.json and out/seed_9_2_profiles.png (phi and J = 1/phi along the symmetry
+line y = 0 at 1, 2, 4, 5, 6 h).
+
+    python examples/seed_9_2_quarter.py --backend taichi
+"""
+import argparse
+
+from seed_common import run_seed, seed_gel
+
+from gelkernels.gel_model import GelModel
+from gelkernels.nurbs.geometry import rectangle
+
+PAPER = {"phi_eq": 0.2870, "lambda_eq": 3.4848}
+
+
+def build(backend, device, n=10):
+    m = GelModel(rectangle(10.0, 10.0, nx=n, ny=n), seed_gel(), 1.0, phi0=0.999, mu0=0.0,
+                 t_d=300.0, backend=backend, device=device)
+    m.symmetry("u0", "x")
+    m.symmetry("v0", "y")
+    m.fix_nodes([0], "z")
+    m.solvent_contact("u1")
+    m.solvent_contact("v1")
+    return m
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", default="out")
+    a = ap.parse_args(argv)
+    return run_seed(build(a.backend, a.device), "seed_9_2", PAPER, a.out, v_line=0.0, xlabel="x / (L/2)")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

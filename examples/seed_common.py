@@ -1,0 +1,67 @@
+"""Shared parts of the seed-paper examples 9.x: material, time program, profile figures,
+JSON summary.  Parameters as in the seed paper section 9, corrected by FORMULATION F9."""
+import json
+import os
+import time
+
+import numpy as np
+from scipy.optimize import brentq
+
+from gelkernels.materials import Gel
+from gelkernels.nurbs.element_data import element_basis
+from gelkernels.units import J_PER_MOL
+from solvers.transient import solve_transient
+
+HOURS = (1, 2, 4, 5, 6)
+
+
+def seed_gel():
+    """G = 0.1 MPa, chi = 0.1, Omega = 1e-4 m^3/mol, D = 5e-9 m^2/s, 298 K (internal units)."""
+    return Gel(shear_modulus=0.1, chi=0.1, temperature=298.0, omega=1.0e5, diffusivity=5.0e-3)
+
+
+def line_profile(m, phi, v=0.5):
+    """phi at the quadrature points nearest the parameter line v, ordered along u."""
+    pts = element_basis(m.surface).uv.reshape(-1, 2)
+    near = np.abs(pts[:, 1] - v) <= np.abs(pts[:, 1] - v).min() + 1e-12
+    order = np.argsort(pts[near, 0])
+    return pts[near, 0][order], phi.reshape(-1)[near][order]
+
+
+def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H"):
+    """Run 6 h with outputs at 1, 2, 4, 5, 6 h; write <name>.json and <name>_profiles.png."""
+    t0 = time.perf_counter()
+    res = solve_transient(m, 6 * 3600.0, output_times=[h * 3600.0 for h in HOURS], dt0=5.0, dt_max=600.0)
+    wall = time.perf_counter() - t0
+    os.makedirs(out_dir, exist_ok=True)
+    phi_free = brentq(m.material.mu_free, 1e-6, 1 - 1e-9, xtol=1e-15)
+    out = {**res.info, "completed": res.completed, "message": res.message, "wall_s": wall,
+           "steps": len(res.step_log), "newton_total": int(sum(s[2] for s in res.step_log)),
+           "mu_i_J_per_mol": m.mu_i / J_PER_MOL,
+           "equilibrium_free_swelling": {"phi": phi_free, "lambda": phi_free ** (-1 / 3)},
+           "paper": paper, "profiles": {}}
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    for h, phi in zip(HOURS, res.phi):
+        up, php = line_profile(m, phi, v_line)
+        out["profiles"][f"{h}h"] = {"u": up.tolist(), "phi": php.tolist()}
+        ax[0].plot(up, php, label=f"{h} h")
+        ax[1].plot(up, 1 / php, label=f"{h} h")
+    ax[0].axhline(phi_free, ls="--", c="k", lw=0.8, label="free-swelling equilibrium")
+    ax[0].set(xlabel=xlabel, ylabel="polymer fraction phi")
+    ax[1].set(xlabel=xlabel, ylabel="volume swelling ratio J = 1/phi")
+    ax[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, f"{name}_profiles.png"), dpi=110)
+    plt.close(fig)
+    with open(os.path.join(out_dir, f"{name}.json"), "w") as f:
+        json.dump(out, f, indent=1)
+    print(f"{name} on {res.info['backend']}:{res.info['device']}: {len(res.step_log)} steps, "
+          f"{out['newton_total']} Newton iterations, {wall:.1f} s; completed={res.completed}")
+    if res.phi:
+        print(f"phi at 6 h: min {res.phi[-1].min():.4f} max {res.phi[-1].max():.4f}; free-swelling "
+              f"equilibrium of this model {phi_free:.5f} (paper's value {paper['phi_eq']})")
+    return 0 if res.completed else 1
