@@ -28,8 +28,10 @@ def line_profile(m, phi, v=0.5):
     return pts[near, 0][order], phi.reshape(-1)[near][order]
 
 
-def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H"):
-    """Run 6 h with outputs at 1, 2, 4, 5, 6 h; write <name>.json and <name>_profiles.png."""
+def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None):
+    """Run 6 h with outputs at 1, 2, 4, 5, 6 h; write <name>.json and <name>_profiles.png.
+
+    `extra(m, res)` may return more fields for the JSON.  Returns (exit code, TransientResult)."""
     t0 = time.perf_counter()
     res = solve_transient(m, 6 * 3600.0, output_times=[h * 3600.0 for h in HOURS], dt0=5.0, dt_max=600.0)
     wall = time.perf_counter() - t0
@@ -39,7 +41,7 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H"):
            "steps": len(res.step_log), "newton_total": int(sum(s[2] for s in res.step_log)),
            "mu_i_J_per_mol": m.mu_i / J_PER_MOL,
            "equilibrium_free_swelling": {"phi": phi_free, "lambda": phi_free ** (-1 / 3)},
-           "paper": paper, "profiles": {}}
+           "paper": paper, "profiles": {}, **(extra(m, res) if extra else {})}
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -64,4 +66,4 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H"):
     if res.phi:
         print(f"phi at 6 h: min {res.phi[-1].min():.4f} max {res.phi[-1].max():.4f}; free-swelling "
               f"equilibrium of this model {phi_free:.5f} (paper's value {paper['phi_eq']})")
-    return 0 if res.completed else 1
+    return (0 if res.completed else 1), res

@@ -27,6 +27,7 @@ class TransientResult:
     reactions: list = field(default_factory=list)
     step_log: list = field(default_factory=list)
     newton_logs: list = field(default_factory=list)
+    failed_steps: int = 0          # attempts rejected and retried with a smaller dt
     influx: float = 0.0            # time-integrated solvent influx through mu-Dirichlet dofs [mol]
     completed: bool = False
     message: str = ""
@@ -59,6 +60,7 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
         try:
             trial, log = newton_solve(model, trial, t + step, linear, opts, None)
         except (NewtonFailure, LocalSolveError) as exc:
+            res.failed_steps += 1
             dt = 0.5 * step
             if log_fn:
                 log_fn(f"t = {t:g} s: step {step:g} s failed ({exc}); retrying with {dt:g} s")

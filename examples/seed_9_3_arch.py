@@ -1,0 +1,57 @@
+"""Seed example 9.3: a simply supported curved strip in contact with the solvent at its ends.
+
+Strip L x W x T = 20 mm x 10 mm x 1 mm with a circular rise delta = 0.25 mm (dry state; the
+initial state is that geometry swollen to phi0 = 0.999), 20 x 10 quadratic elements, seed gel
+parameters.  Both ends (u = 0, 1) are pinned (all displacement components of the end rows fixed,
+rotation free) and touch the solvent (mu_bar(t) of F8); the long edges are traction- and flux-free.
+Swelling near the ends compresses the strip between its supports and it buckles out of plane.
+
+Writes out/seed_9_3.json (with the midspan rise at each output time) and
+out/seed_9_3_profiles.png.
+
+    python examples/seed_9_3_arch.py --backend taichi
+"""
+import argparse
+import numpy as np
+from seed_common import run_seed, seed_gel
+
+from gelkernels.gel_model import GelModel
+from gelkernels.nurbs.geometry import arched_strip
+
+PAPER = {"phi_eq": 0.3666, "lambda_eq": 2.7277}
+RISE = 0.25
+
+
+def build(backend, device, n_u=20, n_v=10):
+    lam0 = 0.999 ** (-1.0 / 3.0)
+    surf = arched_strip(20.0 * lam0, RISE * lam0, 10.0 * lam0, n_u=n_u, n_v=n_v)
+    m = GelModel(surf, seed_gel(), 1.0 * lam0, phi0=0.999, mu0=0.0, t_d=300.0,
+                 backend=backend, device=device)
+    for side in ("u0", "u1"):
+        m.fix(side, "xyz")
+        m.solvent_contact(side)
+    return m
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", default="out")
+    a = ap.parse_args(argv)
+    m = build(a.backend, a.device)
+    rc, res = run_seed(m, "seed_9_3", PAPER, a.out, extra=midspan_rise)
+    for t, w in zip(res.times, midspan_rise(m, res)["midspan_rise_mm"]):
+        print(f"t = {t / 3600:.0f} h: midspan rise {w:.3f} mm ({w / RISE:.1f} x delta)")
+    return rc
+
+
+def midspan_rise(m, res):
+    """Height of the strip's centre point above the supports at each output time."""
+    rises = [float(m.deformed_surface(z[:, :3]).evaluate(np.array([0.5]), np.array([0.5]))[0, 2])
+             for z in res.states]
+    return {"midspan_rise_mm": rises, "initial_rise_mm": RISE, "failed_steps": res.failed_steps}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
