@@ -50,7 +50,7 @@ def midspan_rise(m, res):
     """Height of the strip's centre point above the supports at each output time."""
     rises = [float(m.deformed_surface(z[:, :3]).evaluate(np.array([0.5]), np.array([0.5]))[0, 2])
              for z in res.states]
-    return {"midspan_rise_mm": rises, "initial_rise_mm": RISE, "failed_steps": res.failed_steps}
+    return {"midspan_rise_mm": rises, "initial_rise_mm": RISE}
 
 
 if __name__ == "__main__":

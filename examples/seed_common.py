@@ -41,7 +41,9 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None):
            "steps": len(res.step_log), "newton_total": int(sum(s[2] for s in res.step_log)),
            "mu_i_J_per_mol": m.mu_i / J_PER_MOL,
            "equilibrium_free_swelling": {"phi": phi_free, "lambda": phi_free ** (-1 / 3)},
-           "paper": paper, "profiles": {}, **(extra(m, res) if extra else {})}
+           "paper": paper, "failed_steps": res.failed_steps,
+           "step_log": [{"t_s": t, "dt_s": dt, "newton": it} for t, dt, it in res.step_log],
+           "profiles": {}, **(extra(m, res) if extra else {})}
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -91,3 +91,28 @@ def test_dry_initial_state_chemical_potential(backend):
 def test_gel_parameters_validated(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         Gel(**{"shear_modulus": 0.1, **bad})
+
+
+def test_no_admissible_phi_is_reported(backend):
+    """Curvature so strong that g(s) is indefinite at a thickness point for every phi: the local
+    solve reports failure (F5) instead of returning a number."""
+    bk = get_backend(backend)
+    state = _states(np.array([[1.0, 1.0, 0.0]]), np.array([[10.0, 10.0, 0.0]]),
+                    np.array([1.0, 1.0, 0.0]), np.zeros(3), 0.5, 0.0)
+    phi, _, ok = local_phi(bk, GEL, SEC, state)
+    assert not ok[0]
+
+
+def test_assembler_names_the_failing_point(backend):
+    from gelkernels.assembly import GelAssembler, LocalSolveError
+    from gelkernels.discretization import discretize
+    from gelkernels.nurbs.geometry import rectangle
+    from gelkernels.sparsity import build_block_pattern
+
+    d = discretize(rectangle(1.0, 1.0))
+    asm = GelAssembler(d, GEL, Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999), get_backend(backend),
+                       build_block_pattern(d.conn, d.n_nodes, block=4))
+    x = d.X.copy()
+    x[4, 2] = 5.0                     # a spike: curvature radius far below the thickness
+    with pytest.raises(LocalSolveError, match="element 0, quadrature point"):
+        asm.assemble(x, np.zeros(d.n_nodes), 1.0, False)

@@ -33,7 +33,7 @@ def make_local_solve(integrate):
     @ti.func
     def solve_phi(a: vec3, b: vec3, A: vec3, B: vec3, mu: f64, phi0: f64, Td: f64, Omega: f64,
                   prm: vec4, sq: nd2) -> vec3:
-        """Returns (phi, iterations, converged flag)."""
+        """Returns (phi, iterations, 1 if an admissible root was found else 0)."""
         lo = 0.0
         hi = 1.0
         phi = ti.min(ti.max(phi0, 1e-8), 1.0 - 1e-15)
@@ -65,7 +65,12 @@ def make_local_solve(integrate):
                 phi = 0.5 * (lo + hi)
                 if hi - lo <= PHI_RTOL * phi:
                     done = 1
-        return vec3(phi, f64(it), f64(done))
+                    if hi >= 1.0:
+                        done = 2   # no admissible phi with omega_phi > 0: no root
+        ok = 0.0
+        if done == 1:
+            ok = 1.0
+        return vec3(phi, f64(it), ok)
 
     return solve_phi
 
