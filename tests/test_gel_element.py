@@ -1,7 +1,6 @@
 """Coupled (x, mu) gel element (FORMULATION F5-F7): the four tangent blocks against central
 differences on random swollen, bent states; backend agreement; discrete solvent balance."""
 import numpy as np
-import pytest
 
 from gelkernels.assembly import GelAssembler
 from gelkernels.backends import get_backend

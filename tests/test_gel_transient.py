@@ -1,7 +1,6 @@
 """Transient swelling of gel sheets (FORMULATION F3-F8) against Flory-Rehner equilibria, solvent
 conservation over a large-deformation transient, and backend agreement."""
 import numpy as np
-import pytest
 
 from gelkernels.gel_model import GelModel
 from gelkernels.materials import Gel

@@ -1,7 +1,6 @@
 """Classical Kirchhoff-Love benchmarks against published and analytic values
 (shared/docs/REFERENCES.md; table in docs/verification.md)."""
 import numpy as np
-import pytest
 
 from gelkernels.materials import NeoHookean, SaintVenantKirchhoff, Section
 from gelkernels.model import ShellModel

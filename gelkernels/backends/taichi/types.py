@@ -10,7 +10,6 @@ f64 = ti.f64
 vec3 = ti.types.vector(3, f64)
 vec4 = ti.types.vector(4, f64)
 vec6 = ti.types.vector(6, f64)
-vec7 = ti.types.vector(7, f64)
 mat25 = ti.types.matrix(2, 5, f64)   # reference solvent flux and its derivatives
 mat33 = ti.types.matrix(3, 3, f64)
 mat43 = ti.types.matrix(4, 3, f64)   # per-node frame of the second variation
