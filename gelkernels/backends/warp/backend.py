@@ -10,9 +10,6 @@ from .shell_kernel import make_shell_kernel
 from .thickness import make_thickness_integral
 
 LAWS = {"svk": point_law.svk_law, "neo_hookean": point_law.neo_hookean_law, "gel": point_law.gel_law}
-_KERNELS = {}
-_POINTS = {}
-_GEL = {}
 
 
 class WarpBackend:
@@ -28,6 +25,9 @@ class WarpBackend:
         self.device = device
         self._wdev = wp.get_device("cuda:0" if device == "cuda" else device)
         self.version = wp.config.version
+        self._shell = {}
+        self._points = {}
+        self._gel = {}
 
     def array(self, a):
         a = np.ascontiguousarray(a)
@@ -48,23 +48,23 @@ class WarpBackend:
         return arr.numpy().copy()  # on the CPU .numpy() is a view of the device buffer
 
     def shell_kernel(self, law):
-        if law not in _KERNELS:
-            _KERNELS[law] = make_shell_kernel(make_thickness_integral(LAWS[law]))
-        return _KERNELS[law]
+        if law not in self._shell:
+            self._shell[law] = make_shell_kernel(make_thickness_integral(LAWS[law]))
+        return self._shell[law]
 
     def point_kernels(self, law):
         """(point_derivatives, point_phi) kernels of a law (see local_solve.py)."""
-        if law not in _POINTS:
+        if law not in self._points:
             integrate = make_thickness_integral(LAWS[law])
-            _POINTS[law] = make_point_kernels(integrate, make_local_solve(integrate))
-        return _POINTS[law]
+            self._points[law] = make_point_kernels(integrate, make_local_solve(integrate))
+        return self._points[law]
 
     def gel_kernel(self, law):
         """Coupled (x, mu) element kernel of a law."""
-        if law not in _GEL:
+        if law not in self._gel:
             integrate = make_thickness_integral(LAWS[law])
-            _GEL[law] = make_gel_kernel(integrate, make_local_solve(integrate))
-        return _GEL[law]
+            self._gel[law] = make_gel_kernel(integrate, make_local_solve(integrate))
+        return self._gel[law]
 
     def loads_kernel(self):
         return assemble_surface_loads

@@ -93,6 +93,8 @@ def make_gel_kernel(integrate, solve_phi):
             dphi_dq[p] = -P[1 + p, 6] / wpp
         storage = (Td * (one / phi - one) / Omega - Td * (one / phi_n[e, g] - one) / Omega) / dt
         fl = mobility_flux(aq, phi, gmu, mob)
+        m_pt = mob * (one - phi) / phi                  # mobility factor and a^-1 (F7)
+        ainv = vec3(aq[1], aq[0], -aq[2]) / (aq[0] * aq[1] - aq[2] * aq[2])
         Hr = bending_resultant(geo, n, P)
         for a in range(conn.shape[1]):
             A = conn[e, a]
@@ -125,11 +127,9 @@ def make_gel_kernel(integrate, solve_phi):
                         for k in range(3):
                             mux[j] += ra_q[k] * DB[k, j]
                     mumu = rphi * dphi_dmu * Nb
-                    det = aq[0] * aq[1] - aq[2] * aq[2]
-                    m = mob * (one - phi) / phi
                     gb0 = dR[e, g, b, 0]
                     gb1 = dR[e, g, b, 1]
-                    mumu += m * (ga[0] * (aq[1] * gb0 - aq[2] * gb1) + ga[1] * (-aq[2] * gb0 + aq[0] * gb1)) / det
+                    mumu += m_pt * (ga[0] * (ainv[0] * gb0 + ainv[2] * gb1) + ga[1] * (ainv[2] * gb0 + ainv[1] * gb1))
                     for i in range(3):
                         s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, BLK)
                         for j in range(3):
