@@ -19,6 +19,8 @@ plain adds, to show what the float64 atomics cost on the CPU.
 
     python benchmarks/bench_assembly.py            # n = 16, 32, 64, 128; 5 repeats
     python benchmarks/bench_assembly.py --quick    # n = 16, 32; 2 repeats
+    python benchmarks/bench_assembly.py --configs taichi:cpu:2 warp:cpu taichi:cuda warp:cuda \
+        --sizes 20 64 128 256 512 --cpu-max 256     # the GPU figure (CPU rows up to n = 256)
 
 Writes benchmarks/results/assembly_<hostname>.json (assembly_quick_<hostname>.json with --quick).
 """
@@ -39,7 +41,7 @@ from gelkernels.nurbs.geometry import rectangle
 
 from _common import cpu_monitor, fresh_kernel_caches, header, write_results
 
-CONFIGS = (("taichi:cpu", 1), ("taichi:cpu", 2), ("warp:cpu", None))
+CONFIGS = ("taichi:cpu:1", "taichi:cpu:2", "warp:cpu")  # backend:device[:threads]
 LENGTH, THICKNESS, SHEAR_MODULUS, N_THICKNESS = 1.0, 0.01, 1.0, 3
 PERTURBATION = 0.1  # out-of-plane control point offsets, standard deviation / element size
 PARTS = ("kernel", "upload", "clear", "download")
@@ -180,7 +182,9 @@ def measure_scatter(model, kernels, repeats):
 
 
 def effective_threads(backend):
-    """Threads the backend's CPU kernels run on."""
+    """Threads the backend's CPU kernels run on (None on a GPU)."""
+    if backend.device != "cpu":
+        return None
     if backend.name == "taichi":
         import taichi as ti
         return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
@@ -217,13 +221,13 @@ def worker(args):
     Path(args.out).write_text(json.dumps(out))
 
 
-def run_config(spec, threads, args):
+def run_config(spec, threads, args, sizes):
     """Re-invoke this script as a worker for one configuration, with empty kernel caches."""
     with fresh_kernel_caches() as tmp:
         out = os.path.join(tmp, "result.json")
         cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--backend", spec,
                "--threads", str(threads or 0), "--repeats", str(args.repeats), "--seed", str(args.seed),
-               "--out", out, "--sizes", *map(str, args.sizes)]
+               "--out", out, "--sizes", *map(str, sizes)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"worker {spec} threads={threads} failed:\n{proc.stderr[-4000:]}")
@@ -232,7 +236,7 @@ def run_config(spec, threads, args):
 
 def print_config(cfg):
     """One line per mesh: tangent and residual time per element, kernel share, scatter probe."""
-    print(f"{cfg['backend']} x{cfg['threads_effective']}: compile {cfg['compile_s']:.2f} s, other processes "
+    print(f"{cfg['config']} x{cfg['threads_effective']}: compile {cfg['compile_s']:.2f} s, other processes "
           f"{cfg['cpu_monitor']['other_cpu_s']:.1f} cpu-s during {cfg['cpu_monitor']['wall_s']:.0f} s", flush=True)
     for r in cfg["results"]:
         t, q = r["tangent"], r["residual"]
@@ -248,6 +252,9 @@ def main():
     ap.add_argument("--quick", action="store_true", help="n = 16, 32 and 2 repeats")
     ap.add_argument("--sizes", type=int, nargs="+", default=[16, 32, 64, 128])
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), help="backend:device[:threads]")
+    ap.add_argument("--cpu-max", type=int, default=0, help="largest n for CPU configs (0: all)")
+    ap.add_argument("--tag", default="", help="suffix of the results file name")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--backend", help=argparse.SUPPRESS)
@@ -263,14 +270,23 @@ def main():
     meta = header(benchmark="assembly")
     t_start = time.perf_counter()
     configs = []
-    for spec, threads in CONFIGS:
+    for cfg in args.configs:
+        spec, _, threads = cfg.rpartition(":") if cfg.count(":") == 2 else (cfg, "", "0")
         monitor = {}
+        sizes = [n for n in args.sizes if "cuda" in spec or not args.cpu_max or n <= args.cpu_max]
         with cpu_monitor(monitor):
-            configs.append(run_config(spec, threads, args))
+            configs.append(run_config(spec, int(threads) or None, args, sizes))
         configs[-1]["cpu_monitor"] = monitor
+        configs[-1]["config"] = cfg
         print_config(configs[-1])
-    speedup = {str(n): t1["tangent"]["median_s"] / t2["tangent"]["median_s"]
-               for n, t1, t2 in zip(args.sizes, configs[0]["results"], configs[1]["results"])}
+    by_cfg = {c["config"]: {r["n"]: r["tangent"]["median_s"] for r in c["results"]} for c in configs}
+    speedup = {}
+    if "taichi:cpu:1" in by_cfg and "taichi:cpu:2" in by_cfg:
+        speedup = {str(n): t / by_cfg["taichi:cpu:2"][n] for n, t in by_cfg["taichi:cpu:1"].items()
+                   if n in by_cfg["taichi:cpu:2"]}
+    ratios = {f"{g}/taichi:cpu:2": {str(n): by_cfg["taichi:cpu:2"][n] / t for n, t in by_cfg[g].items()
+                                    if n in by_cfg["taichi:cpu:2"]}
+              for g in by_cfg if "cuda" in g and "taichi:cpu:2" in by_cfg}
     payload = dict(
         meta, problem={"geometry": "rectangle", "length": LENGTH, "thickness": THICKNESS,
                        "material": f"NeoHookean({SHEAR_MODULUS})", "thickness_points": N_THICKNESS,
@@ -279,10 +295,10 @@ def main():
         repeats=args.repeats, timing="median over repeats after one warm-up call",
         flop_model={"pair": FLOPS_PAIR, "node_residual": FLOPS_NODE_R, "node_tangent": FLOPS_NODE_K,
                     "point": FLOPS_POINT, "thickness_point": FLOPS_THICKNESS_POINT},
-        taichi_2_over_1_thread_speedup_tangent=speedup,
+        taichi_2_over_1_thread_speedup_tangent=speedup, gpu_over_taichi_2_threads_tangent=ratios,
         script_wall_s=time.perf_counter() - t_start, configs=configs)
-    path = write_results("assembly_quick" if args.quick else "assembly", payload)
-    print(f"taichi 2/1-thread speedup (R+K): {speedup}; written {path}")
+    path = write_results(("assembly_quick" if args.quick else "assembly") + args.tag, payload)
+    print(f"taichi 2/1-thread speedup (R+K): {speedup}; GPU/taichi-2-thread: {ratios}; written {path}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,11 @@
 """Linear solvers for the Newton systems, selectable by name (DESIGN: linear solvers).
 
-- "direct": scipy's sparse LU (SuperLU through scipy.sparse.linalg.splu, MMD ordering on
-  A^T + A).  Its API cannot reuse a symbolic factorisation across calls; scikit-umfpack (which
+- "direct": scipy's sparse LU (SuperLU through scipy.sparse.linalg.splu) of the symmetrically
+  diagonal-scaled system D^-1/2 K D^-1/2, MMD ordering on A^T + A, SuperLU's symmetric mode
+  with a diagonal pivot threshold of 0.1.  The coupled gel tangent mixes force rows (~G T L)
+  and time-integrated solvent rows (~dt M / Omega) whose scales differ by many orders; without
+  the scaling, partial pivoting leaves the diagonal and the fill grows near to dense (a
+  6888-unknown gel system: 2.9e7 factor entries and 19 s, against 3.3e6 and 0.45 s scaled).  Its API cannot reuse a symbolic factorisation across calls; scikit-umfpack (which
   could) does not build on this platform without SuiteSparse, so it is not offered.
 - "amg": pyamg smoothed aggregation with the rigid-body near-nullspace (translations and
   rotations about the current control points) as the preconditioner of scipy CG (symmetric
@@ -16,7 +20,7 @@ class LinearSolverError(RuntimeError):
 
 
 class DirectSolver:
-    """Sparse LU (SuperLU) of each Newton tangent."""
+    """Sparse LU (SuperLU) of each Newton tangent, diagonally scaled, in symmetric mode."""
 
     name = "direct"
     method = "superlu"
@@ -25,13 +29,18 @@ class DirectSolver:
         self.stats = {"solves": 0}
 
     def solve(self, K, b, near_nullspace=None):
-        K = sp.csc_matrix(K)
+        diag = np.abs(K.diagonal())
+        if not np.all(np.isfinite(diag)):
+            raise LinearSolverError("direct solver: non-finite entries on the tangent's diagonal")
+        d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))   # zero blocks (multipliers) unscaled
+        S = sp.diags(d)
         self.stats["solves"] += 1
         try:
-            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A")
+            lu = spla.splu(sp.csc_matrix(S @ K @ S), permc_spec="MMD_AT_PLUS_A",
+                           diag_pivot_thresh=0.1, options={"SymmetricMode": True})
         except RuntimeError as exc:
             raise LinearSolverError(f"direct solver: {exc}") from exc
-        x = lu.solve(b)
+        x = d * lu.solve(d * b)
         if not np.all(np.isfinite(x)):
             raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
         return x
