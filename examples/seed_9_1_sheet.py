@@ -35,7 +35,7 @@ def main(argv=None):
     ap.add_argument("--device", default=None)
     ap.add_argument("--out", default="out")
     a = ap.parse_args(argv)
-    return run_seed(build(a.backend, a.device), "seed_9_1", PAPER, a.out)[0]
+    return run_seed(build(a.backend, a.device), "seed_9_1", PAPER, a.out, build=build)[0]
 
 
 if __name__ == "__main__":

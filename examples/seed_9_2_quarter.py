@@ -38,7 +38,8 @@ def main(argv=None):
     ap.add_argument("--device", default=None)
     ap.add_argument("--out", default="out")
     a = ap.parse_args(argv)
-    return run_seed(build(a.backend, a.device), "seed_9_2", PAPER, a.out, v_line=0.0, xlabel="x / (L/2)")[0]
+    return run_seed(build(a.backend, a.device), "seed_9_2", PAPER, a.out, v_line=0.0, xlabel="x / (L/2)",
+                    build=build)[0]
 
 
 if __name__ == "__main__":

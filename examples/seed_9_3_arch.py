@@ -40,7 +40,7 @@ def main(argv=None):
     ap.add_argument("--out", default="out")
     a = ap.parse_args(argv)
     m = build(a.backend, a.device)
-    rc, res = run_seed(m, "seed_9_3", PAPER, a.out, extra=midspan_rise)
+    rc, res = run_seed(m, "seed_9_3", PAPER, a.out, extra=midspan_rise, build=build)
     for t, w in zip(res.times, midspan_rise(m, res)["midspan_rise_mm"]):
         print(f"t = {t / 3600:.0f} h: midspan rise {w:.3f} mm ({w / RISE:.1f} x delta)")
     return rc

@@ -28,8 +28,61 @@ def line_profile(m, phi, v=0.5):
     return pts[near, 0][order], phi.reshape(-1)[near][order]
 
 
-def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None):
-    """Run 6 h with outputs at 1, 2, 4, 5, 6 h; write <name>.json and <name>_profiles.png.
+def quadrature_grid(m, z, phi):
+    """Deformed positions (nu, nv, 3) and phi (nu, nv) on the tensor grid of quadrature points
+    of a single-patch model; x = sum_A R_A x_A at each point (F2)."""
+    eb = element_basis(m.surface)
+    xq = np.einsum("egn,enk->egk", eb.R, z[eb.conn, :3]).reshape(-1, 3)
+    uv = eb.uv.reshape(-1, 2)
+    iu = np.unique(np.round(uv[:, 0], 12), return_inverse=True)[1]
+    iv = np.unique(np.round(uv[:, 1], 12), return_inverse=True)[1]
+    grid, field = np.zeros((iu.max() + 1, iv.max() + 1, 3)), np.zeros((iu.max() + 1, iv.max() + 1))
+    grid[iu, iv], field[iu, iv] = xq, phi.reshape(-1)
+    return grid, field
+
+
+def plot_deformed(m, res, path, hours=HOURS):
+    """Deformed sheet at the output times coloured by the polymer fraction phi (one colour scale)."""
+    import matplotlib.pyplot as plt
+    from matplotlib import cm, colors
+
+    fig = plt.figure(figsize=(2.6 * len(res.states) + 0.8, 2.8))
+    lo = min(float(p.min()) for p in res.phi)
+    norm = colors.Normalize(lo, max(float(p.max()) for p in res.phi))
+    grids = [quadrature_grid(m, z, phi) for z, phi in zip(res.states, res.phi)]
+    span = max(np.ptp(g.reshape(-1, 3), axis=0).max() for g, _ in grids)
+    for k, (h, (g, f)) in enumerate(zip(hours, grids)):
+        ax = fig.add_subplot(1, len(grids), k + 1, projection="3d")
+        ax.plot_surface(g[..., 0], g[..., 1], g[..., 2], facecolors=cm.viridis(norm(f)), linewidth=0,
+                        antialiased=False, shade=False, rstride=1, cstride=1)
+        c = g.reshape(-1, 3).mean(axis=0)
+        ax.set(xlim=(c[0] - span / 2, c[0] + span / 2), ylim=(c[1] - span / 2, c[1] + span / 2),
+               zlim=(c[2] - span / 2, c[2] + span / 2), title=f"{h} h")
+        ax.set_box_aspect((1, 1, 1))
+        ax.tick_params(labelsize=6)
+    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.92, wspace=0.0)
+    fig.colorbar(cm.ScalarMappable(norm, cm.viridis), ax=fig.axes, shrink=0.7, label="phi")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def steady_state(build, backend, device):
+    """The example's sheet in chemical equilibrium with the environment (mu = mu_bar(t) at
+    every control point, so diffusion plays no part) followed to t = 40 t_d, where
+    mu_bar = mu0 to 4e-18 of mu_i: the steady state the transient tends to (F8, F9.6)."""
+    m = build(backend, device)
+    m.solvent_contact_nodes(np.arange(m.disc.n_nodes))
+    res = solve_transient(m, 40.0 * m.t_d, dt0=5.0)
+    if not res.completed:
+        raise RuntimeError(f"steady state: {res.message}")
+    phi = res.phi[-1]
+    return {"phi_min": float(phi.min()), "phi_max": float(phi.max()), "phi_median": float(np.median(phi)),
+            "J_median": float(1 / np.median(phi)), "steps": len(res.step_log)}
+
+
+def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, build=None):
+    """Run 6 h with outputs at 1, 2, 4, 5, 6 h; write <name>.json, <name>_profiles.png and
+    <name>_shapes.png; with `build` (the example's model builder) also its steady state.
 
     `extra(m, res)` may return more fields for the JSON.  Returns (exit code, TransientResult)."""
     t0 = time.perf_counter()
@@ -61,6 +114,13 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None):
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, f"{name}_profiles.png"), dpi=110)
     plt.close(fig)
+    if res.states:
+        plot_deformed(m, res, os.path.join(out_dir, f"{name}_shapes.png"))
+    if build is not None:
+        out["steady_state"] = steady_state(build, m.backend.name, m.backend.device)
+        ss = out["steady_state"]
+        print(f"steady state: phi {ss['phi_min']:.4f} .. {ss['phi_max']:.4f} (median {ss['phi_median']:.4f}, "
+              f"J = {ss['J_median']:.3f}); paper phi_eq {paper['phi_eq']}, lambda_eq {paper['lambda_eq']}")
     with open(os.path.join(out_dir, f"{name}.json"), "w") as f:
         json.dump(out, f, indent=1)
     print(f"{name} on {res.info['backend']}:{res.info['device']}: {len(res.step_log)} steps, "

@@ -43,8 +43,15 @@ class GelModel(ShellModel):
 
     # --- chemical boundary conditions (F8) -----------------------------------------
     def solvent_contact(self, side):
-        """Side in contact with the solvent: mu = mu_bar(t) on its control points."""
-        nodes = self._side(side)
+        """Side in contact with the solvent: mu = mu_bar(t) on its control points (F8)."""
+        self.solvent_contact_nodes(self._side(side))
+
+    def solvent_contact_nodes(self, nodes):
+        """Control points whose mu follows mu_bar(t) (F8); all of them: the sheet in chemical
+        equilibrium with the environment at every instant (its steady state as t -> inf)."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        if nodes.size and (nodes.min() < 0 or nodes.max() >= self.disc.n_nodes):
+            raise ValueError(f"nodes must lie in [0, {self.disc.n_nodes - 1}]")
         self.constraints.fix(4 * nodes + 3, 0.0)
         self._mu_nodes = np.union1d(self._mu_nodes, nodes)
         self._reduced = None
