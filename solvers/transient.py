@@ -4,6 +4,13 @@ Each step solves the monolithic (x, mu) system by Newton.  A step that fails (Ne
 solver or the local phi solve) is retried with dt halved; after easy steps (at most
 `easy_iterations` Newton iterations) dt grows by `grow`, up to dt_max.  Output times are hit
 exactly.  Every accepted step is kept, so a run that must give up returns what it computed.
+
+Checkpoints and restart: `on_step` receives a StepRecord after every accepted step, holding the
+complete step-loop state (TransientState: t, z, phi_n, the step-size controller's next dt, the
+next output index and the counters) at full float64; passing that state back as `start`
+continues the integration exactly as if it had not stopped (bitwise on a deterministic
+backend: warp:cpu, or taichi:cpu with threads=1; multi-threaded Taichi atomics add in a
+varying order).
 """
 import math
 from dataclasses import dataclass, field
@@ -14,6 +21,36 @@ from gelkernels.assembly import LocalSolveError
 
 from .linear import make_linear_solver
 from .newton import NewtonFailure, NewtonOptions, newton_solve
+
+
+@dataclass
+class TransientState:
+    """Everything the step loop depends on between two steps (F8): time t [s], state z
+    (n_cp, 4), quadrature-point phi history phi_n (E, G), the controller's next step dt [s],
+    the index of the next output time, the number of accepted and failed steps so far and the
+    time-integrated boundary influx [mol]."""
+
+    t: float
+    z: np.ndarray
+    phi_n: np.ndarray
+    dt: float
+    k_out: int = 0
+    n_steps: int = 0
+    failed_steps: int = 0
+    influx: float = 0.0
+
+
+@dataclass
+class StepRecord:
+    """One accepted step as `on_step` sees it: the step size used, its Newton log, whether t is
+    an output time (then `reactions` holds the full residual at the constrained dofs) and the
+    loop state after the step (`state`, enough to restart from)."""
+
+    step: float
+    newton: object
+    output: bool
+    reactions: np.ndarray
+    state: TransientState
 
 
 @dataclass
@@ -35,8 +72,13 @@ class TransientResult:
 
 
 def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_max=None, grow=1.5,
-                    easy_iterations=5, linear_solver="direct", newton=None, log_fn=None):
-    """Integrate the gel model from its initial state to t_end [s]; see the module docstring."""
+                    easy_iterations=5, linear_solver="direct", newton=None, log_fn=None,
+                    on_step=None, start=None):
+    """Integrate the gel model to t_end [s] (F8); see the module docstring.
+
+    on_step: called with a StepRecord after every accepted step (e.g. to write a checkpoint).
+    start: a TransientState to continue from (default: the model's initial state at t = 0);
+    the result then holds the steps and outputs after it only."""
     if not (math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
     if not (math.isfinite(dt0) and 0 < dt_min <= dt0):
@@ -48,10 +90,18 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
     linear = make_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
     opts = newton or NewtonOptions(rtol=1e-9)
     res = TransientResult(info={**model.info(), "linear_solver": linear.name})
-    z, phi_n = model.initial_state()
+    if start is None:
+        z, phi_n = model.initial_state()
+        t, dt, k_out, n_steps = 0.0, float(dt0), 0, 0
+    else:
+        z, phi_n = np.array(start.z, dtype=np.float64), np.array(start.phi_n, dtype=np.float64)
+        t, dt, k_out, n_steps = float(start.t), float(start.dt), int(start.k_out), int(start.n_steps)
+        res.failed_steps, res.influx = int(start.failed_steps), float(start.influx)
+        if z.shape != (model.disc.n_nodes, 4) or phi_n.shape != model.disc.wq.shape:
+            raise ValueError(f"start: state shapes z {z.shape}, phi_n {phi_n.shape} do not match the "
+                             f"model ({model.disc.n_nodes}, 4), {model.disc.wq.shape}")
     model.assembler.set_history(phi_n)
     mu_dofs = np.array([d for d in model.constraints.fixed if d % 4 == 3], dtype=np.int64)
-    t, dt, k_out = 0.0, float(dt0), 0
     while t < t_end * (1 - 1e-12):
         step = min(dt, outs[k_out] - t) if k_out < len(outs) else min(dt, t_end - t)
         model.dt = step
@@ -76,7 +126,10 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
         res.newton_logs.append(log)
         if log_fn:
             log_fn(f"t = {t:9.2f} s  dt = {step:8.3f} s  newton {log.iterations}")
-        if k_out < len(outs) and abs(t - outs[k_out]) <= 1e-9 * max(1.0, t):
+        n_steps += 1
+        is_out = k_out < len(outs) and abs(t - outs[k_out]) <= 1e-9 * max(1.0, t)
+        reac = None
+        if is_out:
             res.times.append(t)
             res.states.append(z.copy())
             res.phi.append(phi_n.copy())
@@ -87,5 +140,8 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
             k_out += 1
         if log.iterations <= easy_iterations:
             dt = min(step * grow, dt_max) if step >= dt else dt
+        if on_step is not None:
+            on_step(StepRecord(step, log, is_out, reac,
+                               TransientState(t, z, phi_n, dt, k_out, n_steps, res.failed_steps, res.influx)))
     res.completed = True
     return res

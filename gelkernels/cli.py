@@ -1,0 +1,231 @@
+"""`gelshell`: the command line over scenario files (docs/scenarios.md).
+
+    gelshell run SCENARIO [--backend B] [--device D] [--results PATH] [--restart] [--quiet]
+    gelshell sweep SCENARIO --set PATH=V1,V2,... [--set ...] [--zip] [--workers N] [--out DIR]
+    gelshell export RESULTS [--out DIR] [--samples NU NV] [--format vtu,xdmf]
+    gelshell figures RESULTS [--out DIR] [--kinds profiles,shape,force_displacement]
+    gelshell check SCENARIO            (validate only)
+    gelshell info                      (backends and devices found, versions)
+    gelshell inverse|lcurve SCENARIO   (the inverse driver, gelkernels.inverse, when installed)
+
+Exit codes: 0 success; 1 a run (or a sweep variant) ended without completing; 2 bad input
+(invalid scenario, bad arguments, missing or mismatched results file, feature not in this
+build); 130 interrupted.
+"""
+import argparse
+import importlib
+import json
+import os
+import sys
+
+EXIT_OK, EXIT_INCOMPLETE, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _common(p):
+    p.add_argument("--backend", default=None, help="taichi or warp, or a spec such as warp:cpu "
+                                                   "(default: scenario, $GELSHELL_BACKEND, taichi)")
+    p.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bars or messages")
+
+
+def _parser():
+    ap = argparse.ArgumentParser(prog="gelshell", description="Kirchhoff-Love gel shells from scenario files")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run a scenario and write its HDF5 results (and figures)")
+    p.add_argument("scenario")
+    p.add_argument("--results", default=None, help="results file (default <output.directory>/<name>.h5)")
+    p.add_argument("--restart", action="store_true", help="continue an interrupted run from its results file")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads of Taichi (1: bitwise reproducible)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures of [output].figures")
+    p.add_argument("--export", action="store_true", help="also write VTU/XDMF")
+    _common(p)
+    p = sub.add_parser("sweep", help="run a batch of scenario variants")
+    p.add_argument("scenario")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=V1,V2,...", required=True,
+                   help="dotted path and comma-separated TOML values, e.g. material.chi=0.1,0.2")
+    p.add_argument("--zip", action="store_true", help="take the value lists together instead of their product")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: min(variants, CPUs))")
+    p.add_argument("--out", default=None, help="output folder (default <output.directory>/<name>_sweep)")
+    _common(p)
+    p = sub.add_parser("export", help="VTU per output and an XDMF series from a results file")
+    p.add_argument("results")
+    p.add_argument("--out", default=None)
+    p.add_argument("--samples", type=int, nargs=2, default=None, metavar=("NU", "NV"))
+    p.add_argument("--format", default="vtu,xdmf")
+    _common(p)
+    p = sub.add_parser("figures", help="figures from a results file")
+    p.add_argument("results")
+    p.add_argument("--out", default=None)
+    p.add_argument("--kinds", default=None, help="comma-separated: profiles, shape, force_displacement")
+    _common(p)
+    p = sub.add_parser("check", help="validate a scenario file (nothing is compiled or run)")
+    p.add_argument("scenario")
+    _common(p)
+    p = sub.add_parser("info", help="backends and devices found, versions")
+    _common(p)
+    for name, what in (("inverse", "identify scenario parameters from synthetic measurements (F10)"),
+                       ("lcurve", "L-curve of the regularisation weight beta (F10)")):
+        p = sub.add_parser(name, help=what)
+        p.add_argument("scenario")
+        p.add_argument("--out", default=None, help="output folder")
+        p.add_argument("--workers", type=int, default=None, help="worker processes for the forward batches")
+        p.add_argument("--seed", type=int, default=0, help="seed of the synthetic measurement noise")
+        p.add_argument("--options", default=None, help="TOML file with the inverse settings")
+        _common(p)
+    return ap
+
+
+def _err(msg):
+    print(f"gelshell: {msg}", file=sys.stderr)
+
+
+def _parse_values(text):
+    """Comma-separated TOML values (numbers, strings, booleans) parsed by tomllib (no eval)."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = [{text}]")["v"]
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"--set values {text!r} are not TOML values ({exc})") from None
+
+
+def _cmd_run(a):
+    from gelkernels.scenario import run
+
+    out = run(a.scenario, backend=a.backend, device=a.device, results=a.results, restart=a.restart,
+              quiet=a.quiet, figures=not a.no_figures, export=True if a.export else None, threads=a.threads)
+    if not a.quiet:
+        for p in out.figures + out.exports:
+            print(f"wrote {p}")
+    if not out.completed:
+        _err(f"run did not complete: {out.message} (finished steps kept in {out.results}; "
+             "fix the cause and rerun, or --restart)")
+        return EXIT_INCOMPLETE
+    return EXIT_OK
+
+
+def _cmd_sweep(a):
+    from gelkernels.scenario import load_scenario, run_sweep
+
+    axes = []
+    for s in a.set:
+        path, eq, vals = s.partition("=")
+        if not eq or not path:
+            raise ValueError(f"--set {s!r}: expected PATH=V1,V2,...")
+        axes.append((path.strip(), _parse_values(vals)))
+    scn = load_scenario(a.scenario)
+    out = a.out or os.path.join(scn.output.directory, f"{scn.name}_sweep")
+    recs = run_sweep(scn, axes, out, mode="zip" if a.zip else "product", workers=a.workers, backend=a.backend,
+                     device=a.device, quiet=a.quiet)
+    bad = [r for r in recs if not r.get("completed")]
+    if not a.quiet:
+        for r in recs:
+            print(f"{r['index']:3d} {json.dumps(r['overrides'])}: {'ok' if r.get('completed') else r.get('message')}"
+                  f" -> {r['results']}")
+    if bad:
+        _err(f"{len(bad)} of {len(recs)} variants did not complete (see {out}/sweep.json)")
+        return EXIT_INCOMPLETE
+    return EXIT_OK
+
+
+def _cmd_export(a):
+    from gelkernels.export import export_results
+    from gelkernels.results import Results
+
+    with Results(a.results) as r:
+        samples = tuple(a.samples or r.scenario["output"]["samples"])
+    paths = export_results(a.results, a.out, samples, tuple(f.strip() for f in a.format.split(",") if f.strip()))
+    if not a.quiet:
+        for p in paths:
+            print(f"wrote {p}")
+    return EXIT_OK
+
+
+def _cmd_figures(a):
+    from gelkernels.figures import make_figures
+    from gelkernels.results import Results
+
+    with Results(a.results) as r:
+        kinds = a.kinds.split(",") if a.kinds else (r.scenario["output"]["figures"]
+                                                    or (["profiles", "shape"] if r.is_gel else
+                                                        ["shape", "force_displacement"]))
+    paths = make_figures(a.results, a.out or os.path.dirname(os.path.abspath(a.results)), kinds)
+    if not a.quiet:
+        for p in paths:
+            print(f"wrote {p}")
+    return EXIT_OK
+
+
+def _cmd_check(a):
+    from gelkernels.scenario import load_scenario
+
+    scn = load_scenario(a.scenario)
+    if not a.quiet:
+        print(f"{a.scenario}: valid {scn.kind} scenario {scn.name!r}")
+    return EXIT_OK
+
+
+def _cmd_info(a):
+    from gelkernels.backends import available_backends
+    from gelkernels.results import versions
+
+    info = {"backends": available_backends(), "versions": versions()}
+    if a.backend:
+        from gelkernels.backends import get_backend
+
+        b = get_backend(a.backend, a.device)
+        info["initialised"] = {"backend": b.name, "device": b.device, "version": str(b.version)}
+    print(json.dumps(info, indent=1))
+    return EXIT_OK
+
+
+def _cmd_inverse(a):
+    try:
+        mod = importlib.import_module("gelkernels.inverse")
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("gelkernels.inverse",):
+            raise
+        mod = None
+    fn = getattr(mod, "cli_inverse" if a.command == "inverse" else "cli_lcurve", None)
+    if fn is None:
+        _err("inverse analysis not available in this build")
+        return EXIT_INPUT
+    from gelkernels.scenario import load_scenario
+
+    load_scenario(a.scenario)     # refuse a bad scenario before the driver starts
+    rc = fn(a)
+    return EXIT_OK if rc is None else int(rc)
+
+
+_COMMANDS = {"run": _cmd_run, "sweep": _cmd_sweep, "export": _cmd_export, "figures": _cmd_figures,
+             "check": _cmd_check, "info": _cmd_info, "inverse": _cmd_inverse, "lcurve": _cmd_inverse}
+
+
+def main(argv=None):
+    """Entry point of `gelshell`; returns the exit code (see the module docstring)."""
+    from gelkernels.scenario import RestartError, ScenarioError
+
+    try:
+        a = _parser().parse_args(argv)
+    except SystemExit as exc:          # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    if a.quiet:
+        os.environ["GELSHELL_QUIET"] = "1"
+    try:
+        return _COMMANDS[a.command](a)
+    except ScenarioError as exc:
+        _err(str(exc))
+        return EXIT_INPUT
+    except (RestartError, FileNotFoundError) as exc:
+        _err(str(exc))
+        return EXIT_INPUT
+    except ValueError as exc:
+        _err(f"error: {exc}")
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        _err("interrupted; finished steps are kept in the results file (continue with --restart)")
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

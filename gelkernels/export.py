@@ -1,0 +1,124 @@
+"""ParaView export (meshio): the NURBS surface sampled to a quad mesh with point data, as one
+VTU per output and an XDMF time series (DESIGN: results and interfaces).
+
+Point data (gel runs): displacement [mm], phi [-], mu [N mm/mol], J = 1/phi (volume swelling
+ratio from the dry state, F3/F9.5) and thickness [mm] (current thickness T_d lambda_3 with the
+incompressible thickness stretch lambda_3 = sqrt(det A_hat / det a) / phi, F3).  Static shell
+runs: displacement.  phi lives at quadrature points; it is carried to the samples by its
+L2 projection (parametric measure) onto the patch's spline space, the nodal mu by the basis.
+VTU files hold the deformed points; the XDMF series holds the initial points and the
+displacement (ParaView: "Warp By Vector").
+"""
+import os
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def sample_grid(samples):
+    """Parameter samples (u, v) flattened in C order of an (n_u, n_v) grid on [0, 1]^2, and
+    the quad cells (counter-clockwise) connecting them."""
+    nu, nv = samples
+    u, v = np.meshgrid(np.linspace(0.0, 1.0, nu), np.linspace(0.0, 1.0, nv), indexing="ij")
+    idx = np.arange(nu * nv).reshape(nu, nv)
+    cells = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
+    return u.ravel(), v.ravel(), cells
+
+
+def _basis_matrix(surface, u, v):
+    """Sparse (n_points, n_cp) matrix of the rational basis at the points."""
+    b = surface.basis(u, v, 0)
+    rows = np.repeat(np.arange(u.size), b.conn.shape[1])
+    return sp.csr_matrix((b.R.ravel(), (rows, b.conn.ravel())), shape=(u.size, surface.n_ctrl))
+
+
+class Sampler:
+    """Evaluates the fields of one results file on a sample grid (vectorised numpy)."""
+
+    def __init__(self, results, samples=(21, 21)):
+        self.r = results
+        self.u, self.v, self.cells = sample_grid(samples)
+        self.ref = results.surface()
+        mesh, attrs = results.mesh()
+        self.attrs = attrs
+        self.Bs = _basis_matrix(self.ref, self.u, self.v)
+        uv = mesh["uv"].reshape(-1, 2)
+        Bq = _basis_matrix(self.ref, uv[:, 0], uv[:, 1])
+        W = sp.diags(mesh["wq"].ravel())
+        self._Bq_t_W = (Bq.T @ W).tocsr()
+        self._mass = spla.splu((self._Bq_t_W @ Bq).tocsc())
+        _, Su, Sv = self.ref.evaluate(self.u, self.v, 1)
+        self.detA = _det_metric(Su, Sv)
+        self.X = self.ref.evaluate(self.u, self.v)
+
+    def project(self, q):
+        """Values at the sample points of the L2 projection of quadrature-point data q (E, G)."""
+        coef = self._mass.solve(self._Bq_t_W @ np.asarray(q, dtype=float).ravel())
+        return self.Bs @ coef
+
+    def fields(self, i):
+        """(deformed points, point data dict) of output i."""
+        S, Su, Sv = self.r.surface(i).evaluate(self.u, self.v, 1)
+        data = {"displacement": S - self.X}
+        if self.r.is_gel:
+            phi = self.project(self.r.phi(i))
+            deta = _det_metric(Su, Sv)
+            lam0 = float(self.attrs["lambda0"])
+            thick = float(self.attrs["dry_thickness"]) * np.sqrt(self.detA / deta) / (lam0 ** 2 * phi)
+            data.update(phi=phi, mu=self.Bs @ self.r.mu(i), J=1.0 / phi, thickness=thick)
+        for k, val in data.items():
+            if not np.all(np.isfinite(val)):
+                raise ValueError(f"export: field {k!r} of output {i} is not finite at "
+                                 f"{int((~np.isfinite(val)).sum())} samples (degenerate parametrisation?)")
+        return S, data
+
+
+def _det_metric(Su, Sv):
+    a11 = np.einsum("ni,ni->n", Su, Su)
+    a22 = np.einsum("ni,ni->n", Sv, Sv)
+    a12 = np.einsum("ni,ni->n", Su, Sv)
+    return a11 * a22 - a12 * a12
+
+
+def export_results(results_path, out_dir=None, samples=(21, 21), formats=("vtu", "xdmf")):
+    """Write <stem>_NNN.vtu per output and <stem>_series.xdmf (+ .h5 heavy data) into out_dir
+    (default <results dir>/<stem>_export); return the paths written."""
+    import meshio
+
+    from .results import Results
+
+    bad = set(formats) - {"vtu", "xdmf"}
+    if bad:
+        raise ValueError(f"formats: {sorted(bad)} not supported (allowed: vtu, xdmf)")
+    stem = os.path.splitext(os.path.basename(results_path))[0]
+    out_dir = os.path.abspath(out_dir) if out_dir else os.path.join(os.path.dirname(os.path.abspath(results_path)), f"{stem}_export")
+    os.makedirs(out_dir, exist_ok=True)
+    written = []
+    with Results(results_path) as r:
+        if r.n_outputs == 0:
+            raise ValueError(f"export: {results_path} has no outputs yet")
+        smp = Sampler(r, samples)
+        times = r.times if r.is_gel else r.load_factors
+        frames = [smp.fields(i) for i in range(r.n_outputs)]
+    cells = [("quad", smp.cells)]
+    if "vtu" in formats:
+        for i, (S, data) in enumerate(frames):
+            p = os.path.join(out_dir, f"{stem}_{i:03d}.vtu")
+            meshio.write(p, meshio.Mesh(S, cells, point_data=data))
+            written.append(p)
+    if "xdmf" in formats:
+        p = os.path.join(out_dir, f"{stem}_series.xdmf")
+        # meshio's TimeSeriesWriter puts its heavy-data .h5 in the current directory (it keeps
+        # only the stem of the name), so it is written from inside out_dir.
+        cwd = os.getcwd()
+        os.chdir(out_dir)
+        try:
+            with meshio.xdmf.TimeSeriesWriter(os.path.basename(p)) as w:
+                w.write_points_cells(smp.X, cells)
+                for t, (_, data) in zip(times, frames):
+                    w.write_data(float(t), point_data=data)
+        finally:
+            os.chdir(cwd)
+        written += [p, os.path.splitext(p)[0] + ".h5"]
+    return written

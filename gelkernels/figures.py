@@ -1,0 +1,239 @@
+"""Figures of the seed paper's kinds (matplotlib, Agg): from a results file, profiles along a
+parameter line at the output times, the deformed surface coloured by a field, force against
+displacement; from arrays, the L-curve and optimiser histories (used by the inverse driver).
+
+Profiles use the stored quadrature-point phi nearest the line (no interpolation); shapes use
+the sampled NURBS surface (gelkernels.export.Sampler).
+"""
+import os
+
+import numpy as np
+
+_LABEL = {"phi": "polymer fraction phi", "mu": "chemical potential mu [N mm/mol]",
+          "J": "volume swelling ratio J = 1/phi", "thickness": "thickness [mm]",
+          "displacement": "|u| [mm]"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _time_label(t):
+    return f"{t / 3600:g} h" if t >= 3600 else f"{t:g} s"
+
+
+def line_profile(uv, q, along="u", at=0.5):
+    """Quadrature-point values q (E, G) on the points nearest the parameter line
+    {other parameter = at}, ordered along it: (parameter, values)."""
+    pts = uv.reshape(-1, 2)
+    i, j = (0, 1) if along == "u" else (1, 0)
+    dist = np.abs(pts[:, j] - at)
+    near = dist <= dist.min() + 1e-12
+    order = np.argsort(pts[near, i])
+    return pts[near, i][order], np.asarray(q).reshape(-1)[near][order]
+
+
+def plot_profiles(results, path, along=None, at=None):
+    """phi and J = 1/phi along a parameter line at every output time of a gel run (F3)."""
+    from .results import Results
+
+    plt = _plt()
+    with Results(results) if isinstance(results, (str, os.PathLike)) else _nullctx(results) as r:
+        if not r.is_gel:
+            raise ValueError("profiles: needs a gel_transient results file")
+        prof = r.scenario["output"]["profile"]
+        along, at = along or prof["along"], prof["at"] if at is None else at
+        uv = r.mesh()[0]["uv"]
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+        for i, t in enumerate(r.times):
+            s, php = line_profile(uv, r.phi(i), along, at)
+            ax[0].plot(s, php, label=_time_label(t))
+            ax[1].plot(s, 1.0 / php, label=_time_label(t))
+        other = "v" if along == "u" else "u"
+        for a, lab in zip(ax, ("polymer fraction phi", "volume swelling ratio J = 1/phi")):
+            a.set(xlabel=f"{along} (parameter, {other} = {at:g})", ylabel=lab)
+        ax[0].legend(fontsize=8)
+        fig.suptitle(f"{r.name}: profiles")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+class _nullctx:
+    def __init__(self, r):
+        self.r = r
+
+    def __enter__(self):
+        return self.r
+
+    def __exit__(self, *exc):
+        return False
+
+
+def plot_shape(results, path, field=None, outputs=None, samples=(31, 31)):
+    """Deformed surface at up to four output times, coloured by `field` (phi, mu, J, thickness
+    or displacement magnitude; default phi for gels, displacement otherwise), one colour scale."""
+    from .export import Sampler
+    from .results import Results
+
+    plt = _plt()
+    with Results(results) if isinstance(results, (str, os.PathLike)) else _nullctx(results) as r:
+        if r.n_outputs == 0:
+            raise ValueError("shape: the results file has no outputs")
+        field = field or r.scenario["output"].get("field") or ("phi" if r.is_gel else "displacement")
+        if field != "displacement" and not r.is_gel:
+            raise ValueError(f"shape: field {field!r} needs a gel run (allowed here: displacement)")
+        n = r.n_outputs
+        pick = outputs if outputs is not None else sorted(set(np.linspace(0, n - 1, min(n, 4)).round().astype(int)))
+        smp = Sampler(r, samples)
+        frames = []
+        for i in pick:
+            S, data = smp.fields(int(i))
+            c = np.linalg.norm(data["displacement"], axis=1) if field == "displacement" else data[field]
+            frames.append((int(i), S.reshape(*samples, 3), c.reshape(samples)))
+        labels = [(_time_label(r.times[i]) if r.is_gel else f"load factor {r.load_factors[i]:g}") for i, _, _ in frames]
+        name = r.name
+    lo = min(c.min() for _, _, c in frames)
+    hi = max(c.max() for _, _, c in frames)
+    span = hi - lo if hi > lo else 1.0
+    fig = plt.figure(figsize=(4.2 * len(frames), 4.2))
+    cmap = plt.cm.viridis
+    for k, ((_, P, c), lab) in enumerate(zip(frames, labels)):
+        ax = fig.add_subplot(1, len(frames), k + 1, projection="3d")
+        ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], facecolors=cmap((c - lo) / span), linewidth=0,
+                        antialiased=True, shade=False)
+        ext = np.ptp(P.reshape(-1, 3), axis=0)
+        ax.set_box_aspect(np.maximum(ext, 1e-3 * ext.max()))
+        ax.set_title(lab)
+        ax.set_axis_off()
+    sm = plt.cm.ScalarMappable(cmap=cmap)
+    sm.set_array(np.array([lo, hi]))
+    fig.colorbar(sm, ax=fig.axes, shrink=0.6, label=_LABEL[field])
+    fig.suptitle(f"{name}: deformed shape coloured by {field}")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def force_displacement(r, point=None, component=None):
+    """(displacement at the monitor point, total reaction of the supports, time or load factor)
+    per output: the reaction is the sum over constrained dofs of that component of the residual,
+    i.e. of the forces the supports exert on the shell (F6)."""
+    mon = r.scenario["output"]["monitor"]
+    point = point or mon["point"]
+    c = "xyz".index(component or mon["component"])
+    block = 4 if r.is_gel else 3
+    X0 = r.surface().evaluate(np.array([point[0]]), np.array([point[1]]))[0]
+    disp, force = [], []
+    for i in range(r.n_outputs):
+        disp.append(r.surface(i).evaluate(np.array([point[0]]), np.array([point[1]]))[0, c] - X0[c])
+        force.append(r.reactions(i).reshape(-1, block)[:, c].sum())
+    par = r.times if r.is_gel else r.load_factors
+    return np.array(disp), np.array(force), np.asarray(par)
+
+
+def plot_force_displacement(results, path, point=None, component=None):
+    """Support reaction against the displacement of a monitor point, and both against time
+    (gel) or load factor (static)."""
+    from .results import Results
+
+    plt = _plt()
+    with Results(results) if isinstance(results, (str, os.PathLike)) else _nullctx(results) as r:
+        d, f, par = force_displacement(r, point, component)
+        comp = component or r.scenario["output"]["monitor"]["component"]
+        xlab = "time [s]" if r.is_gel else "load factor"
+        name = r.name
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(d, f, "o-")
+    ax[0].set(xlabel=f"displacement u_{comp} at the monitor point [mm]", ylabel=f"total support reaction F_{comp} [N]")
+    ax[1].plot(par, f, "o-", label=f"F_{comp} [N]")
+    ax2 = ax[1].twinx()
+    ax2.plot(par, d, "s--", c="C1", label=f"u_{comp} [mm]")
+    ax[1].set(xlabel=xlab, ylabel=f"F_{comp} [N]")
+    ax2.set_ylabel(f"u_{comp} [mm]")
+    fig.suptitle(f"{name}: force-displacement")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_lcurve(residual_norms, solution_norms, betas, chosen, path):
+    """L-curve (log-log: misfit norm against regularisation norm, F10), each point labelled by
+    its beta; `chosen` is the index of the chosen beta (int) or the beta value itself (float)."""
+    plt = _plt()
+    rn, sn, b = (np.asarray(a, dtype=float) for a in (residual_norms, solution_norms, betas))
+    if not (rn.shape == sn.shape == b.shape and rn.ndim == 1 and rn.size >= 2):
+        raise ValueError("lcurve: residual_norms, solution_norms, betas must be 1-D of one length >= 2")
+    if not (np.all(np.isfinite(rn)) and np.all(np.isfinite(sn)) and np.all(rn > 0) and np.all(sn > 0)):
+        raise ValueError("lcurve: norms must be finite and > 0 for a log-log plot")
+    if isinstance(chosen, (int, np.integer)) and not isinstance(chosen, bool):
+        if not 0 <= chosen < b.size:
+            raise ValueError(f"lcurve: chosen index {chosen} outside 0..{b.size - 1}")
+        k = int(chosen)
+    else:
+        k = int(np.argmin(np.abs(np.log(b / float(chosen))))) if np.all(b > 0) else int(np.argmin(np.abs(b - chosen)))
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    ax.loglog(rn, sn, "o-")
+    for x, y, bb in zip(rn, sn, b):
+        ax.annotate(f"{bb:.3g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.loglog([rn[k]], [sn[k]], "r*", ms=14, label=f"chosen beta = {b[k]:.3g}")
+    ax.set(xlabel="misfit norm", ylabel="regularisation norm", title="L-curve")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_history(history_dict, path):
+    """Optimiser histories: one panel per key (objective, design variables, ...) against the
+    iteration; 2-D entries plot one line per column; log scale for positive data spanning
+    more than two decades."""
+    plt = _plt()
+    if not history_dict:
+        raise ValueError("history: empty history_dict")
+    items = [(k, np.asarray(v, dtype=float)) for k, v in history_dict.items()]
+    fig, axes = plt.subplots(len(items), 1, figsize=(6, 2.4 * len(items)), sharex=True, squeeze=False)
+    for ax, (k, v) in zip(axes[:, 0], items):
+        if v.ndim not in (1, 2) or v.shape[0] == 0:
+            raise ValueError(f"history: {k!r} must be a non-empty 1-D or 2-D array")
+        ax.plot(np.arange(v.shape[0]), v, "o-", ms=3)
+        fin = v[np.isfinite(v)]
+        if fin.size and fin.min() > 0 and fin.max() / fin.min() > 100:
+            ax.set_yscale("log")
+        ax.set_ylabel(k)
+    axes[-1, 0].set_xlabel("iteration")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+_KINDS = {"profiles": plot_profiles, "shape": plot_shape, "force_displacement": plot_force_displacement}
+
+
+def make_figures(results_path, out_dir, kinds):
+    """Write <name>_<kind>.png for each kind in `kinds` (profiles, shape, force_displacement);
+    return the paths."""
+    from .results import Results
+
+    bad = set(kinds) - set(_KINDS)
+    if bad:
+        raise ValueError(f"figures: unknown kinds {sorted(bad)} (allowed: {', '.join(_KINDS)})")
+    os.makedirs(out_dir, exist_ok=True)
+    out = []
+    with Results(results_path) as r:
+        if r.n_outputs == 0:
+            return out
+        for k in kinds:
+            if k == "profiles" and not r.is_gel:
+                continue
+            out.append(_KINDS[k](r, os.path.join(out_dir, f"{r.name}_{k}.png")))
+    return out

@@ -1,0 +1,173 @@
+"""Run a scenario: validate, build, solve, write the HDF5 results step by step, then figures and
+exports (DESIGN: data path).  `run` is the Python API behind `gelshell run`.
+
+Restart (gel_transient): with restart=True an existing results file is read (also one left by a
+killed run), its finished steps and last checkpoint are copied into a fresh file which replaces
+it, and the integration continues from the checkpoint's TransientState.  On a deterministic
+backend (warp:cpu; taichi:cpu with threads = 1) the final state is then bitwise the one of an
+uninterrupted run.
+"""
+import os
+import time
+from dataclasses import dataclass, field
+
+from .build import build_model, newton_options, transient_arguments
+from .schema import GelScenario, load_scenario
+
+
+class RestartError(ValueError):
+    """A results file cannot be continued by this scenario/backend."""
+
+
+@dataclass
+class RunOutcome:
+    """What a run did: results path, completion, steps (in total, and those done before a
+    restart), wall time of this call, and the figure and export files written."""
+
+    results: str
+    completed: bool
+    message: str = ""
+    n_steps: int = 0
+    restarted_from: int = 0
+    wall_s: float = 0.0
+    figures: list = field(default_factory=list)
+    exports: list = field(default_factory=list)
+
+
+def _physics(d):
+    return {k: v for k, v in d.items() if k != "output"}
+
+
+def results_path(scn, results=None):
+    """Where a scenario's results go: `results`, else <output.directory>/<output.results>."""
+    return os.fspath(results) if results else os.path.join(scn.output.directory, scn.results_name)
+
+
+def _check_restart(old, scn, model):
+    if _physics(old.scenario) != _physics(scn.to_dict()):
+        diff = sorted(k for k in set(old.scenario) | set(scn.to_dict())
+                      if k != "output" and old.scenario.get(k) != scn.to_dict().get(k))
+        raise RestartError(f"restart: {old.path} was written by a different scenario (differs in: "
+                           f"{', '.join(diff)}); run without --restart to start over")
+    info = model.info()
+    if (old.info["backend"], old.info["device"]) != (info["backend"], info["device"]):
+        raise RestartError(f"restart: {old.path} was computed on {old.info['backend']}:{old.info['device']}, this "
+                           f"run is on {info['backend']}:{info['device']}; pass the same --backend/--device")
+
+
+def run(scenario, backend=None, device=None, results=None, restart=False, quiet=False, figures=True,
+        export=None, threads=None):
+    """Run a scenario (path, TOML text, dict or validated scenario) and return a RunOutcome.
+
+    backend/device/threads override the scenario's [backend]; results overrides the results
+    path; restart continues an interrupted gel run from its last finished step; quiet turns the
+    progress bar and messages off; figures=False skips the figures of [output].figures;
+    export (default [output].export) writes VTU/XDMF next to the results.  Validation errors
+    (ScenarioError) are raised before any backend is initialised or any file written."""
+    from solvers.linear import make_linear_solver
+
+    from gelkernels.results import Results, ResultsWriter
+
+    scn = load_scenario(scenario)
+    path = results_path(scn, results)
+    old = None
+    if restart and os.path.exists(path):
+        old = Results(path)
+        if old.completed:
+            _check_restart_scenario_only(old, scn)
+            out = RunOutcome(path, True, "already complete", old.n_steps, old.n_steps)
+            old.close()
+            return out
+        if not isinstance(scn, GelScenario):
+            old.close()
+            raise RestartError("restart: only gel_transient runs are checkpointed; rerun this shell_static "
+                               "scenario without --restart")
+    elif restart and not quiet:
+        print(f"restart: {path} does not exist; starting from t = 0")
+    t_wall = time.perf_counter()
+    try:
+        model = build_model(scn, backend, device, threads)
+        if old is not None:
+            _check_restart(old, scn, model)
+    except Exception:
+        if old is not None:
+            old.close()
+        raise
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    linear = make_linear_solver(scn.solver.linear)
+    start = old.checkpoint() if old is not None else None
+    done_before = old.n_steps if old is not None else 0
+    if old is not None:
+        tmp = path + ".restart"
+        writer = ResultsWriter(tmp, scn, model, linear.name, resume=old)
+        old.close()
+        os.replace(tmp, path)
+    else:
+        writer = ResultsWriter(path, scn, model, linear.name)
+    finished = False
+    try:
+        if isinstance(scn, GelScenario):
+            res, n_steps = _run_transient(scn, model, linear, writer, start, quiet)
+        else:
+            from solvers.static import solve_static
+
+            lsp = scn.load_steps
+            res = solve_static(model, lsp.load_factors, linear, newton_options(scn), lsp.max_cuts,
+                               raise_on_failure=False)
+            writer.static_result(res)
+            n_steps = len(res.load_factors)
+        writer.finish(res.completed, res.message)
+        finished = True
+    finally:
+        if not finished:
+            writer.finish(False, "interrupted (exception in the run)")
+        writer.close()
+    out = RunOutcome(path, res.completed, res.message, n_steps, done_before, time.perf_counter() - t_wall)
+    want_fig = scn.output.figures if scn.output.figures is not None else default_figures(scn)
+    if figures and want_fig:
+        from gelkernels.figures import make_figures
+
+        out.figures = make_figures(path, os.path.dirname(os.path.abspath(path)), want_fig)
+    if export if export is not None else scn.output.export:
+        from gelkernels.export import export_results
+
+        out.exports = export_results(path, samples=tuple(scn.output.samples))
+    if not quiet:
+        print(f"{scn.name}: {'completed' if res.completed else 'NOT completed: ' + res.message}; "
+              f"{n_steps} steps ({done_before} before restart), {out.wall_s:.1f} s; results {path}")
+    return out
+
+
+def _check_restart_scenario_only(old, scn):
+    if _physics(old.scenario) != _physics(scn.to_dict()):
+        raise RestartError(f"restart: {old.path} was written by a different scenario; run without --restart "
+                           "to start over")
+
+
+def default_figures(scn):
+    """Figures drawn after a run when [output].figures is not given."""
+    return ["profiles", "shape"] if isinstance(scn, GelScenario) else ["shape", "force_displacement"]
+
+
+def _run_transient(scn, model, linear, writer, start, quiet):
+    from solvers.transient import solve_transient
+
+    from gelkernels.progress import progress
+
+    kw = transient_arguments(scn)
+    kw["linear_solver"] = linear
+    t_end = kw["t_end"]
+    bar = progress(total=t_end, desc=scn.name, unit="s", quiet=quiet, initial=start.t if start else 0.0)
+    count = [start.n_steps if start else 0]
+
+    def on_step(rec):
+        writer.step(rec)
+        count[0] = rec.state.n_steps
+        bar.update(rec.state.t - bar.n)
+        bar.set_postfix(dt=f"{rec.step:.3g}", newton=rec.newton.iterations, refresh=False)
+
+    try:
+        res = solve_transient(model, on_step=on_step, start=start, **kw)
+    finally:
+        bar.close()
+    return res, count[0]

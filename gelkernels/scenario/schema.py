@@ -1,0 +1,657 @@
+"""Scenario files: the schema (pydantic) and its validation (FORMULATION F1, F8).
+
+A scenario is a TOML file (or the same structure as a dict) describing geometry, mesh,
+material, section, boundary conditions, loads, the time or load program, the solver, the
+backend and the outputs of one run.  Every number is in the internal unit system
+(F1: mm, N, s, mol, K; MPa, N mm/mol, mm^3/mol, mm^2/s), which the file states with
+``units = "mm-N-s-mol-K"``; each field's unit is in its description (docs/scenarios.md).
+
+Validation happens up front, before any backend is touched: unknown keys, missing fields,
+wrong types (no coercion of strings to numbers), NaN/inf, out-of-range values and
+inconsistent combinations raise :class:`ScenarioError`, whose message names every offending
+field with its allowed range.  Parsing uses ``tomllib`` and pydantic only: nothing in a
+scenario is ever executed.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+import typing
+from typing import Annotated, Literal, Optional, Union
+
+import annotated_types as at
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+
+UNITS = "mm-N-s-mol-K"
+UNIT_TABLE = {"length": "mm", "force": "N", "time": "s", "amount": "mol", "temperature": "K",
+              "stress": "MPa", "chemical_potential": "N mm/mol", "molar_volume": "mm^3/mol",
+              "diffusivity": "mm^2/s", "line_load": "N/mm", "solvent_amount": "mol"}
+
+Side = Literal["u0", "u1", "v0", "v1"]
+Axis = Literal["x", "y", "z"]
+Components = Annotated[str, Field(pattern=r"^(x|y|z|xy|yx|xz|zx|yz|zy|xyz|xzy|yxz|yzx|zxy|zyx)$",
+                                  description="displacement components, distinct letters from 'xyz'")]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3, description="3-vector")]
+
+
+class ScenarioError(ValueError):
+    """A scenario failed validation.  `errors` is a list of (field, message) pairs; str() lists
+    them one per line, each naming the field (dotted path) and the allowed range."""
+
+    def __init__(self, errors, source=None):
+        self.errors = list(errors)
+        self.source = source
+        head = f"invalid scenario{f' {source}' if source else ''}:"
+        super().__init__("\n".join([head] + [f"  {f}: {m}" for f, m in self.errors]))
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+# --------------------------------------------------------------------------- geometry
+class _GeometryBase(_Model):
+    pass
+
+
+class Rectangle(_GeometryBase):
+    """Flat rectangle [0, Lx] x [0, Ly] in the x-y plane (u along x, v along y)."""
+
+    type: Literal["rectangle"]
+    Lx: float = Field(gt=0, description="side along u [mm]")
+    Ly: float = Field(gt=0, description="side along v [mm]")
+    origin: Vec3 = Field(default=[0.0, 0.0, 0.0], description="corner u = v = 0 [mm]")
+
+
+class ArchedStrip(_GeometryBase):
+    """Circular-arc strip in the x-z plane (u along the arc), width along y."""
+
+    type: Literal["arched_strip"]
+    span: float = Field(gt=0, description="distance between the supports [mm]")
+    rise: float = Field(gt=0, description="midspan height [mm]")
+    width: float = Field(gt=0, description="width along y [mm]")
+
+
+class CylindricalPanel(_GeometryBase):
+    """Cylindrical panel, axis along y, apex at z = radius (the Scordelis-Lo roof)."""
+
+    type: Literal["cylindrical_panel"]
+    radius: float = Field(gt=0, description="radius [mm]")
+    length: float = Field(gt=0, description="length along the axis [mm]")
+    half_angle_deg: float = Field(gt=0, le=180, description="half opening angle [deg]")
+
+
+class NurbsPatch(_GeometryBase):
+    """A NURBS patch given by its degrees, open knot vectors, control net and weights."""
+
+    type: Literal["nurbs"]
+    degree: Annotated[list[Annotated[int, Field(ge=2, le=8)]], Field(min_length=2, max_length=2)] = Field(
+        description="degrees [p, q] (>= 2: Kirchhoff-Love needs C1, F2)")
+    knots_u: list[float] = Field(description="open knot vector in u (first/last p+1 equal, "
+                                             "non-decreasing, interior multiplicity <= p-1)")
+    knots_v: list[float] = Field(description="open knot vector in v (as knots_u, with q)")
+    control_points: list[list[Vec3]] = Field(description="control net [nu][nv][3] [mm]")
+    weights: Optional[list[list[Annotated[float, Field(gt=0)]]]] = Field(
+        default=None, description="weights [nu][nv] > 0 (default all 1)")
+
+
+Geometry = Annotated[Union[Rectangle, ArchedStrip, CylindricalPanel, NurbsPatch], Field(discriminator="type")]
+
+
+class Mesh(_Model):
+    """Discretisation: the patch is degree-elevated to `degree` and h-refined to `elements`."""
+
+    degree: Annotated[list[Annotated[int, Field(ge=2, le=8)]], Field(min_length=2, max_length=2)] = Field(
+        default=[2, 2], description="spline degrees [p, q], 2..8 (C1 inside the patch, F2)")
+    elements: Annotated[list[Annotated[int, Field(ge=1, le=4096)]], Field(min_length=2, max_length=2)] = Field(
+        description="elements [n_u, n_v], each 1..4096")
+    ngauss: Optional[Annotated[list[Annotated[int, Field(ge=1, le=12)]], Field(min_length=2, max_length=2)]] = Field(
+        default=None, description="Gauss points per element [g_u, g_v], 1..12 (default p+1, q+1)")
+
+
+# --------------------------------------------------------------------------- materials
+class GelMaterial(_Model):
+    """Swelling gel (F4): dry neo-Hookean network + Flory-Huggins mixing, transport (F7)."""
+
+    model: Literal["gel"]
+    shear_modulus: float = Field(gt=0, description="dry-network shear modulus G [MPa]")
+    allow_chi_above_half: bool = Field(default=False, description="accept chi > 1/2 (F5: mu_loc "
+                                                                  "may then lose monotonicity)")
+    chi: float = Field(default=0.1, ge=0, description="Flory-Huggins parameter [-], 0 <= chi <= 0.5 "
+                                                       "unless allow_chi_above_half")
+    temperature: float = Field(default=298.0, gt=0, description="temperature theta [K]")
+    omega: float = Field(default=1.0e5, gt=0, description="solvent molar volume Omega [mm^3/mol]")
+    diffusivity: float = Field(default=5.0e-3, gt=0, description="solvent diffusivity D [mm^2/s]")
+
+    @field_validator("chi")
+    @classmethod
+    def _chi_at_most_half(cls, v, info):
+        if v > 0.5 and not info.data.get("allow_chi_above_half", False):
+            raise ValueError(f"chi = {v!r} > 0.5 (allowed: 0 <= chi <= 0.5; set "
+                             "material.allow_chi_above_half = true to exceed 1/2)")
+        return v
+
+
+class SVKMaterial(_Model):
+    """St. Venant-Kirchhoff plane-stress law (shell benchmarks)."""
+
+    model: Literal["svk"]
+    youngs_modulus: float = Field(gt=0, description="Young's modulus E [MPa]")
+    poisson_ratio: float = Field(default=0.0, gt=-1, lt=0.5, description="Poisson ratio nu [-]")
+
+
+class NeoHookeanMaterial(_Model):
+    """Incompressible neo-Hookean network (F4, fixed phi)."""
+
+    model: Literal["neo_hookean"]
+    shear_modulus: float = Field(gt=0, description="shear modulus G [MPa]")
+
+
+ShellMaterial = Annotated[Union[SVKMaterial, NeoHookeanMaterial], Field(discriminator="model")]
+
+
+class SectionSpec(_Model):
+    """Shell section: thickness of the initial configuration and thickness quadrature (F4)."""
+
+    thickness: float = Field(gt=0, description="thickness T of the initial configuration [mm]")
+    n_thickness: Optional[int] = Field(default=None, ge=2, le=16, description=(
+        "Gauss points through the thickness, 2..16 (default 5 for gels, 3 for shells)"))
+
+
+class GelSettings(_Model):
+    """Initial state and environment of the gel (F3, F8)."""
+
+    phi0: float = Field(default=0.999, gt=0, lt=1, description="initial polymer fraction phi0 [-]")
+    mu0: float = Field(default=0.0, description="solvent chemical potential of the environment "
+                                                "[N mm/mol] (1 J/mol = 1e3 N mm/mol)")
+    t_d: float = Field(default=300.0, gt=0, description="decay time of mu_bar(t) [s]")
+    dimensions: Literal["initial", "dry"] = Field(default="initial", description=(
+        "'initial': geometry and thickness are those of the initial (phi0-swollen) state; 'dry': "
+        "they are dry sizes, scaled by lambda0 = phi0^(-1/3)"))
+
+
+# --------------------------------------------------------------------------- boundary conditions
+class Fix(_Model):
+    """Fix (or prescribe) components of the `layer`-th control-point row of a side (F8)."""
+
+    type: Literal["fix"]
+    side: Side
+    components: Components = "xyz"
+    layer: int = Field(default=0, ge=0, description="control-point row from the side, 0 = on it")
+    value: Union[float, Annotated[list[float], Field(min_length=1, max_length=3)]] = Field(
+        default=0.0, description="prescribed displacement [mm] (scalar or one per component; "
+                                 "scaled by the load factor in shell_static)")
+
+
+class FixNodes(_Model):
+    """Fix (or prescribe) components of listed control points (flat index iu * nv + iv)."""
+
+    type: Literal["fix_nodes"]
+    nodes: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)]
+    components: Components = "xyz"
+    value: Union[float, Annotated[list[float], Field(min_length=1, max_length=3)]] = Field(
+        default=0.0, description="prescribed displacement [mm]")
+
+
+class Clamp(_Model):
+    """Clamped side: first two control-point rows fixed."""
+
+    type: Literal["clamp"]
+    side: Side
+
+
+class Symmetry(_Model):
+    """Symmetry plane with normal `normal` through a side (zero slope across it)."""
+
+    type: Literal["symmetry"]
+    side: Side
+    normal: Axis
+
+
+class RigidDiaphragm(_Model):
+    """Rigid diaphragm: in-plane components of the side fixed, `normal` component free."""
+
+    type: Literal["rigid_diaphragm"]
+    side: Side
+    normal: Axis
+
+
+class SolventContact(_Model):
+    """Side in contact with the solvent: mu = mu_bar(t) on its control points (F8)."""
+
+    type: Literal["solvent_contact"]
+    side: Side
+
+
+GelBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, SolventContact],
+                  Field(discriminator="type")]
+ShellBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- loads
+class PointForce(_Model):
+    node: int = Field(ge=0, description="control point (flat index iu * nv + iv)")
+    force: Vec3 = Field(description="dead force [N]")
+
+
+class EdgeForceSpec(_Model):
+    side: Side
+    force: Vec3 = Field(description="dead traction per unit initial length [N/mm]")
+
+
+class EdgeMomentSpec(_Model):
+    side: Side
+    axis: Vec3 = Field(description="fixed axis (non-zero 3-vector)")
+    moment: float = Field(description="moment per unit initial length [N mm/mm]")
+
+
+class GelLoads(_Model):
+    """Constant mechanical loads on a gel (F6)."""
+
+    point_force: list[PointForce] = Field(default=[])
+    edge_force: list[EdgeForceSpec] = Field(default=[])
+    edge_moment: list[EdgeMomentSpec] = Field(default=[])
+
+
+class ShellLoads(GelLoads):
+    """Loads of a static shell, all scaled by the load factor (F6)."""
+
+    pressure: float = Field(default=0.0, description="follower pressure [MPa]")
+    body_force: Vec3 = Field(default=[0.0, 0.0, 0.0], description="dead force per unit initial area [N/mm^2]")
+
+
+# --------------------------------------------------------------------------- programs
+class TimeProgram(_Model):
+    """Backward-Euler time program with adaptive dt (F8, solvers/transient.py)."""
+
+    t_end: float = Field(gt=0, description="end time [s]")
+    output_times: Optional[Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=1)]] = Field(
+        default=None, description="output times [s], increasing, in (0, t_end] (default [t_end])")
+    dt0: float = Field(default=10.0, gt=0, description="first step [s]")
+    dt_min: float = Field(default=1.0e-3, gt=0, description="smallest step before giving up [s]")
+    dt_max: Optional[float] = Field(default=None, gt=0, description="largest step [s] (default t_end)")
+    grow: float = Field(default=1.5, gt=1, le=10, description="step growth factor after easy steps")
+    easy_iterations: int = Field(default=5, ge=1, le=100, description="Newton iterations of an easy step")
+
+
+class LoadSteps(_Model):
+    """Load factors of an incremental static solution (solvers/static.py)."""
+
+    load_factors: Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=1)] = Field(
+        default=[1.0], description="increasing load factors > 0")
+    max_cuts: int = Field(default=8, ge=0, le=30, description="halvings of a failed step")
+
+
+class SolverSettings(_Model):
+    """Linear solver and Newton tolerances (solvers/linear.py, solvers/newton.py)."""
+
+    linear: Literal["direct", "amg"] = "direct"
+    newton_rtol: Optional[float] = Field(default=None, gt=0, lt=1, description=(
+        "relative residual tolerance per field (default 1e-9 transient, 1e-10 static)"))
+    newton_max_iter: int = Field(default=30, ge=1, le=200)
+    line_search: bool = False
+
+
+class BackendSettings(_Model):
+    """Kernel backend; the CLI's --backend/--device override it."""
+
+    name: Optional[Literal["taichi", "warp"]] = Field(default=None, description=(
+        "taichi or warp (default: $GELSHELL_BACKEND, else taichi)"))
+    device: Optional[Annotated[str, Field(pattern=r"^(cpu|cuda(:[0-9]+)?)$")]] = Field(
+        default=None, description="cpu, cuda or cuda:N")
+    threads: Optional[int] = Field(default=None, ge=1, le=1024, description=(
+        "CPU threads of Taichi (1 gives bitwise-reproducible assembly)"))
+
+
+class Profile(_Model):
+    along: Literal["u", "v"] = "u"
+    at: float = Field(default=0.5, ge=0, le=1, description="the other parameter of the line, in [0, 1]")
+
+
+class Monitor(_Model):
+    point: Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=2, max_length=2)] = Field(
+        default=[0.5, 0.5], description="parameter point (u, v) in [0, 1]^2 of the displacement")
+    component: Axis = "z"
+
+
+FigureKind = Literal["profiles", "shape", "force_displacement"]
+
+
+class Output(_Model):
+    """Where results go and what is drawn/exported from them."""
+
+    directory: str = Field(default="out", min_length=1, description="output folder (relative to the cwd)")
+    results: Optional[Annotated[str, Field(pattern=r"^[A-Za-z0-9_.+-]+\.h5$")]] = Field(
+        default=None, description="results file name (default <name>.h5)")
+    figures: Optional[list[FigureKind]] = Field(default=None, description=(
+        "figures written after a run (default: gel profiles, shape; shell shape, force_displacement)"))
+    export: bool = Field(default=False, description="write VTU/XDMF after the run")
+    samples: Annotated[list[Annotated[int, Field(ge=2, le=1001)]], Field(min_length=2, max_length=2)] = Field(
+        default=[21, 21], description="surface samples [n_u, n_v] for export and shape figures")
+    field: Optional[Literal["phi", "mu", "J", "thickness", "displacement"]] = Field(
+        default=None, description="colour of the shape figure (default phi for gels)")
+    profile: Profile = Field(default_factory=Profile)
+    monitor: Monitor = Field(default_factory=Monitor)
+
+
+_NAME = Annotated[str, Field(pattern=r"^[A-Za-z0-9_.+-]{1,100}$", description="run name (file names)")]
+
+
+class _ScenarioBase(_Model):
+    name: _NAME
+    description: str = ""
+    units: Literal["mm-N-s-mol-K"] = Field(description="the unit system of every number in the file (F1)")
+    geometry: Geometry
+    mesh: Mesh
+    section: SectionSpec
+    solver: SolverSettings = Field(default_factory=SolverSettings)
+    backend: BackendSettings = Field(default_factory=BackendSettings)
+    output: Output = Field(default_factory=Output)
+
+    def to_dict(self):
+        """Plain JSON-compatible dict (the form stored in results files)."""
+        return self.model_dump(mode="json")
+
+    @property
+    def results_name(self):
+        return self.output.results or f"{self.name}.h5"
+
+
+class GelScenario(_ScenarioBase):
+    """A transient swelling gel (GelModel + solve_transient; F3-F8)."""
+
+    kind: Literal["gel_transient"]
+    material: GelMaterial
+    gel: GelSettings = Field(default_factory=GelSettings)
+    bc: list[GelBC] = Field(default=[])
+    loads: GelLoads = Field(default_factory=GelLoads)
+    time: TimeProgram
+
+
+class ShellScenario(_ScenarioBase):
+    """A static Kirchhoff-Love shell (ShellModel + solve_static; F2, F4, F6)."""
+
+    kind: Literal["shell_static"]
+    material: ShellMaterial
+    bc: list[ShellBC] = Field(default=[])
+    loads: ShellLoads = Field(default_factory=ShellLoads)
+    load_steps: LoadSteps = Field(default_factory=LoadSteps)
+
+
+Scenario = Union[GelScenario, ShellScenario]
+_ADAPTER = TypeAdapter(Annotated[Scenario, Field(discriminator="kind")])
+
+
+# --------------------------------------------------------------------------- error messages
+def _union_members(ann):
+    """Models of a (possibly Annotated/Optional) union annotation, keyed by their tag value."""
+    out = {}
+    for m in typing.get_args(ann):
+        if isinstance(m, type) and issubclass(m, BaseModel):
+            for f in ("type", "model", "kind"):
+                if f in m.model_fields:
+                    out[typing.get_args(m.model_fields[f].annotation)[0]] = m
+    return out
+
+
+def _strip(ann):
+    """Remove Annotated/Optional wrappers: (core annotation, metadata list)."""
+    meta = []
+    while True:
+        origin = typing.get_origin(ann)
+        if origin is Annotated:
+            args = typing.get_args(ann)
+            meta.extend(args[1:])
+            ann = args[0]
+            continue
+        if origin is Union:
+            args = [a for a in typing.get_args(ann) if a is not type(None)]
+            if len(args) == 1:
+                ann = args[0]
+                continue
+        return ann, meta
+
+
+def _range_text(name, meta):
+    lo = hi = None
+    for m in meta:
+        for c in getattr(m, "metadata", [m]):
+            if isinstance(c, at.Gt):
+                lo = f"{c.gt} < "
+            elif isinstance(c, at.Ge):
+                lo = f"{c.ge} <= "
+            elif isinstance(c, at.Lt):
+                hi = f" < {c.lt}"
+            elif isinstance(c, at.Le):
+                hi = f" <= {c.le}"
+    if lo is None and hi is None:
+        return ""
+    return f"{lo or ''}{name}{hi or ''}"
+
+
+def _describe(loc):
+    """(dotted field path, extra text: allowed range / description / allowed keys) of an error
+    location, walking the schema (union tags in the location are skipped)."""
+    path, ann, info = [], Annotated[Scenario, Field(discriminator="kind")], None
+    for part in loc:
+        core, meta = _strip(ann)
+        members = _union_members(core) if typing.get_origin(core) is Union else {}
+        if members and isinstance(part, str) and part in members:
+            ann, info = members[part], None
+            continue
+        if isinstance(part, int):
+            path.append(str(part))
+            args = typing.get_args(core)
+            ann, info = (args[0] if args else None), None
+            continue
+        path.append(str(part))
+        if isinstance(core, type) and issubclass(core, BaseModel) and part in core.model_fields:
+            info = core.model_fields[part]
+            ann = Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+        else:
+            allowed = sorted(core.model_fields) if isinstance(core, type) and issubclass(core, BaseModel) else []
+            return ".".join(path), (f"allowed keys here: {', '.join(allowed)}" if allowed else "")
+    extra = []
+    core, meta = _strip(ann) if ann is not None else (None, [])
+    name = path[-1] if path and not path[-1].isdigit() else "value"
+    if info is not None:
+        rng = _range_text(name, list(info.metadata) + meta)
+        if rng:
+            extra.append(f"allowed: {rng}")
+        if info.description:
+            extra.append(info.description)
+        elif isinstance(core, type) and issubclass(core, BaseModel) and core.__doc__:
+            extra.append(core.__doc__.strip().splitlines()[0])
+    elif meta:
+        rng = _range_text(name, meta)
+        if rng:
+            extra.append(f"allowed: {rng}")
+    if typing.get_origin(core) is Literal:
+        extra.append("allowed: " + ", ".join(repr(a) for a in typing.get_args(core)))
+    return ".".join(path) or "(top level)", "; ".join(extra)
+
+
+def _format(exc: ValidationError):
+    out = []
+    for e in exc.errors(include_url=False):
+        field, extra = _describe(e["loc"])
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "value_error":          # our validators state the value and the range
+            out.append((field, msg))
+            continue
+        if e["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            tag = str(e.get("ctx", {}).get("discriminator", "type")).strip("'")
+            field = tag if field == "(top level)" else f"{field}.{tag}"
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        if "input" in e and e["type"] not in ("missing", "extra_forbidden") and not isinstance(e["input"], dict):
+            msg += f" (got {e['input']!r})"
+        out.append((field, f"{msg}{'; ' + extra if extra else ''}"))
+    return out
+
+
+# --------------------------------------------------------------------------- cross-field checks
+def _check_knots(U, p, name, errs):
+    from gelkernels.nurbs.knots import multiplicities, validate_knots
+
+    try:
+        validate_knots(U, p, name=name)
+    except ValueError as exc:
+        errs.append((name, f"{exc} (allowed: an open knot vector: non-decreasing, first and last "
+                           f"p+1 = {p + 1} knots equal, interior multiplicity <= p-1 = {p - 1})"))
+        return False
+    _, mult = multiplicities(U)
+    if mult.size > 2 and np.any(mult[1:-1] > p - 1):
+        errs.append((name, f"an interior knot has multiplicity {int(mult[1:-1].max())} (allowed: <= "
+                           f"p-1 = {p - 1}; Kirchhoff-Love needs C1 inside a patch, F2)"))
+        return False
+    return True
+
+
+def _cross_checks(s):
+    """Checks that involve several fields; returns (field, message) pairs."""
+    errs = []
+    g = s.geometry
+    if isinstance(g, NurbsPatch):
+        p, q = g.degree
+        ok = _check_knots(g.knots_u, p, "geometry.knots_u", errs)
+        ok &= _check_knots(g.knots_v, q, "geometry.knots_v", errs)
+        if ok:
+            nu, nv = len(g.knots_u) - p - 1, len(g.knots_v) - q - 1
+            shape = (len(g.control_points), {len(r) for r in g.control_points})
+            if shape != (nu, {nv}):
+                errs.append(("geometry.control_points", f"net is {shape[0]} x {sorted(shape[1])}, allowed: "
+                                                        f"{nu} x {nv} (len(knots) - degree - 1)"))
+            if g.weights is not None and (len(g.weights), {len(r) for r in g.weights}) != (nu, {nv}):
+                errs.append(("geometry.weights", f"allowed: a {nu} x {nv} array of weights > 0"))
+        for k, (dm, dg) in enumerate(zip(s.mesh.degree, g.degree)):
+            if dm < dg:
+                errs.append((f"mesh.degree.{k}", f"{dm} is below the patch degree {dg} (allowed: >= {dg})"))
+    if isinstance(s, GelScenario):
+        tp = s.time
+        outs = tp.output_times or [tp.t_end]
+        if any(b <= a for a, b in zip(outs, outs[1:])):
+            errs.append(("time.output_times", "allowed: strictly increasing times"))
+        if outs[-1] > tp.t_end:
+            errs.append(("time.output_times", f"last output {outs[-1]!r} s after t_end (allowed: 0 < t <= "
+                                              f"t_end = {tp.t_end!r} s)"))
+        if tp.dt_min > tp.dt0:
+            errs.append(("time.dt_min", f"{tp.dt_min!r} s exceeds dt0 (allowed: 0 < dt_min <= dt0 = {tp.dt0!r} s)"))
+        if tp.dt_max is not None and tp.dt_max < tp.dt0:
+            errs.append(("time.dt_max", f"{tp.dt_max!r} s is below dt0 (allowed: dt_max >= dt0 = {tp.dt0!r} s)"))
+    else:
+        lfs = s.load_steps.load_factors
+        if any(b <= a for a, b in zip(lfs, lfs[1:])):
+            errs.append(("load_steps.load_factors", "allowed: strictly increasing load factors > 0"))
+    for k, b in enumerate(s.bc):
+        if isinstance(b, (Fix, FixNodes)) and isinstance(b.value, list) and len(b.value) != len(b.components):
+            errs.append((f"bc.{k}.value", f"{len(b.value)} values for components {b.components!r} (allowed: "
+                                          f"a scalar or {len(b.components)} values)"))
+    for k, m in enumerate(s.loads.edge_moment):
+        if not any(m.axis):
+            errs.append((f"loads.edge_moment.{k}.axis", "allowed: a non-zero 3-vector"))
+    if errs:
+        return errs
+    # checks against the control net (numpy geometry only; no backend)
+    from .build import build_surface
+
+    try:
+        surf = build_surface(s)
+    except ValueError as exc:
+        return [("geometry", str(exc))]
+    n_cp = surf.n_ctrl
+    for k, b in enumerate(s.bc):
+        if isinstance(b, FixNodes) and max(b.nodes) >= n_cp:
+            errs.append((f"bc.{k}.nodes", f"node {max(b.nodes)} does not exist (allowed: 0..{n_cp - 1})"))
+        if isinstance(b, Fix):
+            across = surf.nu if b.side[0] == "u" else surf.nv
+            if b.layer >= across:
+                errs.append((f"bc.{k}.layer", f"{b.layer} (allowed: 0..{across - 1} rows from side {b.side})"))
+    for k, f in enumerate(s.loads.point_force):
+        if f.node >= n_cp:
+            errs.append((f"loads.point_force.{k}.node", f"node {f.node} does not exist (allowed: 0..{n_cp - 1})"))
+    return errs
+
+
+# --------------------------------------------------------------------------- entry points
+def parse_scenario(data, source=None):
+    """Validate a scenario dict (the TOML structure); return a GelScenario or ShellScenario or
+    raise ScenarioError naming every bad field and its allowed range."""
+    if not isinstance(data, dict):
+        raise ScenarioError([("(top level)", f"a table of settings is required, got {type(data).__name__}")], source)
+    try:
+        scn = _ADAPTER.validate_python(data)
+    except ValidationError as exc:
+        raise ScenarioError(_format(exc), source) from None
+    errs = _cross_checks(scn)
+    if errs:
+        raise ScenarioError(errs, source)
+    return scn
+
+
+def load_scenario(path_or_text):
+    """Read and validate a scenario: a path to a TOML file, TOML text, a dict, or an already
+    validated scenario (returned as is).  Uses tomllib only (no code is executed)."""
+    if isinstance(path_or_text, (GelScenario, ShellScenario)):
+        return path_or_text
+    if isinstance(path_or_text, dict):
+        return parse_scenario(path_or_text)
+    text, source = str(path_or_text), None
+    if "\n" not in text and (text.endswith(".toml") or "=" not in text):
+        source = text
+        try:
+            with open(text, "rb") as f:
+                raw = f.read()
+        except OSError as exc:
+            raise ScenarioError([("(file)", f"cannot read {text}: {exc.strerror}")], source) from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ScenarioError([("(file)", "not UTF-8 text")], source) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError([("(syntax)", f"TOML: {exc}")], source) from None
+    return parse_scenario(data, source)
+
+
+def _set_path(d, path, value):
+    keys = path.split(".")
+    cur = d
+    for i, k in enumerate(keys):
+        last = i == len(keys) - 1
+        if isinstance(cur, list):
+            if not k.isdigit() or int(k) >= len(cur):
+                raise ScenarioError([(path, f"index {k!r} is not an entry of the list at "
+                                            f"{'.'.join(keys[:i]) or '(top level)'} (allowed: 0..{len(cur) - 1})")])
+            k = int(k)
+        elif not isinstance(cur, dict):
+            raise ScenarioError([(path, f"{'.'.join(keys[:i])} is a value, not a table")])
+        if last:
+            cur[k] = value
+        else:
+            if isinstance(cur, dict) and k not in cur:
+                cur[k] = {}
+            cur = cur[k]
+
+
+def with_overrides(scenario, overrides):
+    """A new validated scenario with dotted-path overrides applied, e.g.
+    ``with_overrides(d, {"material.chi": 0.2, "bc.0.value": 0.1})`` (list entries by index).
+
+    `scenario` is a dict, TOML path/text or validated scenario; it is not modified.  The result
+    is re-validated in full, so an override outside the allowed range raises ScenarioError
+    naming the field (the inverse driver perturbs design variables this way, F10)."""
+    if isinstance(scenario, (GelScenario, ShellScenario)):
+        base = scenario.to_dict()
+    elif isinstance(scenario, dict):
+        base = copy.deepcopy(scenario)
+    else:
+        base = load_scenario(scenario).to_dict()
+    for path, value in overrides.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ScenarioError([(path, f"{value!r} is not a finite number")])
+        _set_path(base, path, copy.deepcopy(value))
+    return parse_scenario(base)
