@@ -81,7 +81,7 @@ def _err(msg):
 
 def _parse_values(text):
     """Comma-separated TOML values (numbers, strings, booleans) parsed by tomllib (no eval)."""
-    import tomllib
+    from gelkernels.scenario.schema import tomllib
 
     try:
         return tomllib.loads(f"v = [{text}]")["v"]

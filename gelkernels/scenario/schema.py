@@ -16,7 +16,10 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 import typing
 from typing import Annotated, Literal, Optional, Union
 
@@ -497,7 +500,7 @@ def _check_knots(U, p, name, errs):
     from gelkernels.nurbs.knots import multiplicities, validate_knots
 
     try:
-        validate_knots(U, p, name=name)
+        validate_knots(U, p, name="knot vector")
     except ValueError as exc:
         errs.append((name, f"{exc} (allowed: an open knot vector: non-decreasing, first and last "
                            f"p+1 = {p + 1} knots equal, interior multiplicity <= p-1 = {p - 1})"))
