@@ -43,12 +43,15 @@ def results_path(scn, results=None):
     return os.fspath(results) if results else os.path.join(scn.output.directory, scn.results_name)
 
 
-def _check_restart(old, scn, model):
-    if _physics(old.scenario) != _physics(scn.to_dict()):
-        diff = sorted(k for k in set(old.scenario) | set(scn.to_dict())
-                      if k != "output" and old.scenario.get(k) != scn.to_dict().get(k))
+def _check_same_scenario(old, scn):
+    new = scn.to_dict()
+    diff = sorted(k for k in set(old.scenario) | set(new) if k != "output" and old.scenario.get(k) != new.get(k))
+    if diff:
         raise RestartError(f"restart: {old.path} was written by a different scenario (differs in: "
                            f"{', '.join(diff)}); run without --restart to start over")
+
+
+def _check_same_backend(old, model):
     info = model.info()
     if (old.info["backend"], old.info["device"]) != (info["backend"], info["device"]):
         raise RestartError(f"restart: {old.path} was computed on {old.info['backend']}:{old.info['device']}, this "
@@ -73,22 +76,25 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
     old = None
     if restart and os.path.exists(path):
         old = Results(path)
+        try:
+            _check_same_scenario(old, scn)
+            if not old.completed and not isinstance(scn, GelScenario):
+                raise RestartError("restart: only gel_transient runs are checkpointed; rerun this shell_static "
+                                   "scenario without --restart")
+        except RestartError:
+            old.close()
+            raise
         if old.completed:
-            _check_restart_scenario_only(old, scn)
             out = RunOutcome(path, True, "already complete", old.n_steps, old.n_steps)
             old.close()
             return out
-        if not isinstance(scn, GelScenario):
-            old.close()
-            raise RestartError("restart: only gel_transient runs are checkpointed; rerun this shell_static "
-                               "scenario without --restart")
     elif restart and not quiet:
         print(f"restart: {path} does not exist; starting from t = 0")
     t_wall = time.perf_counter()
     try:
         model = build_model(scn, backend, device, threads)
         if old is not None:
-            _check_restart(old, scn, model)
+            _check_same_backend(old, model)
     except Exception:
         if old is not None:
             old.close()
@@ -136,12 +142,6 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
         print(f"{scn.name}: {'completed' if res.completed else 'NOT completed: ' + res.message}; "
               f"{n_steps} steps ({done_before} before restart), {out.wall_s:.1f} s; results {path}")
     return out
-
-
-def _check_restart_scenario_only(old, scn):
-    if _physics(old.scenario) != _physics(scn.to_dict()):
-        raise RestartError(f"restart: {old.path} was written by a different scenario; run without --restart "
-                           "to start over")
 
 
 def default_figures(scn):

@@ -1,0 +1,105 @@
+"""Checkpoints and restart (issue 5): solve_transient continued from a saved TransientState
+reproduces the uninterrupted run bitwise, and a CLI run killed with SIGKILL and restarted with
+--restart ends in the same final state as an uninterrupted run (bitwise, same backend/device;
+taichi:cpu with threads = 1, since multi-threaded atomics add in varying order)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from gelkernels.results import Results
+from gelkernels.scenario import build_model, load_scenario, transient_arguments
+from solvers.transient import solve_transient
+
+from .scenario_util import ROOT, SMALL, load_dict, write
+
+
+def test_start_state_continues_bitwise():
+    """warp:cpu (deterministic): stop after step 40, continue from its state -> same result."""
+    scn = load_scenario(str(SMALL))
+    m = build_model(scn, backend="warp:cpu")
+    kw = transient_arguments(scn)
+    states = []
+    full = solve_transient(m, on_step=lambda rec: states.append(rec.state), **kw)
+    assert full.completed and len(states) == len(full.step_log) > 60
+    s = states[40]
+    assert s.n_steps == 41 and 0 < s.k_out < len(kw["output_times"])
+    rest = solve_transient(m, start=s, **kw)
+    assert rest.completed
+    assert rest.step_log == full.step_log[41:]
+    assert rest.failed_steps == full.failed_steps and rest.influx == full.influx
+    n = len(rest.states)
+    for za, zb, pa, pb in zip(rest.states, full.states[-n:], rest.phi, full.phi[-n:]):
+        assert np.array_equal(za, zb) and np.array_equal(pa, pb)
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "gelkernels.cli", *args]
+
+
+ENV = {**os.environ, "PYTHONPATH": str(ROOT), "GELSHELL_TAICHI_LOG": "error"}
+
+
+def _steps(path):
+    try:
+        with Results(path) as r:
+            return r.n_steps
+    except (OSError, KeyError, ValueError, FileNotFoundError):
+        return 0      # not created yet, or not yet in SWMR mode
+
+
+@pytest.mark.parametrize("spec, extra", [("warp:cpu", []), ("taichi:cpu", ["--threads", "1"])],
+                         ids=["warp-cpu", "taichi-cpu-1thread"])
+def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra):
+    scen = str(SMALL)
+    ref, cut = tmp_path / "ref.h5", tmp_path / "cut.h5"
+    base = ["--backend", spec, *extra, "--quiet", "--no-figures"]
+    r = subprocess.run(_cli("run", scen, "--results", str(ref), *base), env=ENV, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with Results(ref) as a:
+        total = a.n_steps
+    assert total > 100
+    p = subprocess.Popen(_cli("run", scen, "--results", str(cut), *base), env=ENV, cwd=tmp_path,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while _steps(cut) < 30 and p.poll() is None and time.monotonic() - t0 < 240:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert p.returncode == -signal.SIGKILL
+    with Results(cut) as c, Results(ref) as a:      # a killed SWMR writer leaves a readable file
+        done = c.n_steps
+        assert not c.completed and 30 <= done < total
+        assert np.array_equal(c.steps()["t"], a.steps()["t"][:done])
+    other = load_dict(SMALL)
+    other["material"]["chi"] = 0.2
+    r = subprocess.run(_cli("run", write(other, tmp_path / "other.toml"), "--results", str(cut), "--restart", *base),
+                       env=ENV, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "different scenario (differs in: material)" in r.stderr, r.stderr
+    r = subprocess.run(_cli("run", scen, "--results", str(cut), "--restart", *base), env=ENV, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    with Results(ref) as a, Results(cut) as b:
+        assert b.completed and b.n_steps == total
+        assert np.array_equal(a.times, b.times)
+        for i in range(a.n_outputs):
+            assert np.array_equal(a.x(i), b.x(i)) and np.array_equal(a.mu(i), b.mu(i))
+            assert np.array_equal(a.phi(i), b.phi(i)) and np.array_equal(a.reactions(i), b.reactions(i))
+        sa, sb = a.steps(), b.steps()
+        for k in ("t", "dt", "dt_next", "newton_iterations", "failed_steps", "influx"):
+            assert np.array_equal(sa[k], sb[k]), k
+        assert np.array_equal(a.newton()[0], b.newton()[0])
+        ca, cb = a.checkpoint(), b.checkpoint()
+        assert np.array_equal(ca.z, cb.z) and np.array_equal(ca.phi_n, cb.phi_n) and ca.dt == cb.dt
+    # a completed file is left alone by --restart
+    r = subprocess.run(_cli("run", scen, "--results", str(cut), "--restart", *base), env=ENV, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0
+    with Results(cut) as b:
+        assert b.n_steps == total and b.completed
+    print(f"{spec}: killed after {done} of {total} steps")
