@@ -1,0 +1,97 @@
+"""The gelshell CLI end to end (issue 5): run writes a results file and its figures, export writes
+VTU/XDMF, info lists backends and versions, a sweep runs variants in worker processes with the
+same results as a direct run, a run that gives up exits 1 with its finished steps saved, and
+inverse/lcurve exit 2 when the inverse driver is not in the build."""
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gelkernels.cli import main
+from gelkernels.results import Results
+
+from .scenario_util import ROOT, SMALL, load_dict, write
+
+ENV = {**os.environ, "PYTHONPATH": str(ROOT), "GELSHELL_TAICHI_LOG": "error"}
+
+
+def _gelshell(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "gelkernels.cli", *map(str, args)], env=ENV, cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def short(tmp_path_factory):
+    d = load_dict(SMALL)
+    d["time"].update(t_end=200.0, output_times=[100.0, 200.0])
+    return write(d, tmp_path_factory.mktemp("cli") / "short.toml")
+
+
+def test_run_export_info_end_to_end(short, tmp_path):
+    r = _gelshell("run", short, "--backend", "warp", "--device", "cpu", "--results", tmp_path / "run" / "s.h5",
+                  cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    res = tmp_path / "run" / "s.h5"
+    figs = [tmp_path / "run" / "small_sheet_profiles.png", tmp_path / "run" / "small_sheet_shape.png"]
+    assert res.exists() and all(f.stat().st_size > 10_000 for f in figs)
+    assert "completed" in r.stdout
+    with Results(res) as h:
+        assert h.completed and h.info["backend"] == "warp" and h.info["device"] == "cpu"
+        assert h.times.tolist() == [100.0, 200.0] and h.scenario["name"] == "small_sheet"
+        assert h.info["units"]["length"] == "mm" and h.info["versions"]["h5py"]
+    r = _gelshell("export", res, "--out", tmp_path / "vtk", "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert sorted(os.listdir(tmp_path / "vtk")) == ["s_000.vtu", "s_001.vtu", "s_series.h5", "s_series.xdmf"]
+    r = _gelshell("info", cwd=tmp_path)
+    assert r.returncode == 0
+    info = json.loads(r.stdout)
+    assert {"taichi:cpu", "warp:cpu"} <= set(info["backends"]) and info["versions"]["numpy"]
+    r = _gelshell("export", tmp_path / "missing.h5", cwd=tmp_path)
+    assert r.returncode == 2 and "missing.h5" in r.stderr
+
+
+def test_sweep_matches_direct_runs(short, tmp_path):
+    r = _gelshell("sweep", short, "--set", "material.chi=0.1,0.3", "--workers", "2", "--backend", "warp:cpu",
+                  "--out", tmp_path / "sw", "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    index = json.loads((tmp_path / "sw" / "sweep.json").read_text())
+    assert [v["overrides"] for v in index["variants"]] == [{"material.chi": 0.1}, {"material.chi": 0.3}]
+    assert all(v["completed"] for v in index["variants"])
+    direct = tmp_path / "direct.h5"
+    assert main(["run", str(short), "--backend", "warp:cpu", "--results", str(direct), "--quiet",
+                 "--no-figures"]) == 0
+    with Results(tmp_path / "sw" / "small_sheet_000.h5") as a, Results(tmp_path / "sw" / "small_sheet_001.h5") as b, \
+            Results(direct) as c:
+        assert a.scenario["material"]["chi"] == 0.1 and b.scenario["material"]["chi"] == 0.3
+        assert np.array_equal(a.phi(-1), c.phi(-1)) and np.array_equal(a.x(-1), c.x(-1))   # worker = direct
+        assert not np.allclose(a.phi(-1), b.phi(-1), rtol=1e-6)                           # chi matters
+    r = _gelshell("sweep", short, "--set", "material.chi=0.1,0.8", "--out", tmp_path / "bad", cwd=tmp_path)
+    assert r.returncode == 2 and "material.chi" in r.stderr and not (tmp_path / "bad").exists()
+
+
+def test_run_that_gives_up_exits_1_and_keeps_its_steps(tmp_path, capsys):
+    d = load_dict(SMALL)
+    d["time"].update(t_end=600.0, output_times=[100.0, 600.0], dt0=2.0, dt_max=600.0, dt_min=1.0)
+    d["solver"] = {"newton_max_iter": 2}      # the first steps converge in 2 iterations, later ones need 3
+    res = tmp_path / "g.h5"
+    rc = main(["run", str(write(d, tmp_path / "g.toml")), "--backend", "warp:cpu", "--results", str(res),
+               "--quiet", "--no-figures"])
+    assert rc == 1
+    assert "run did not complete: gave up at t = " in capsys.readouterr().err
+    with Results(res) as r:
+        assert not r.completed and "dt below dt_min" in r.message
+        assert r.n_steps > 0 and r.steps()["failed_steps"][-1] == 0      # the finished steps are kept
+        cp = r.checkpoint()
+        assert cp.t == r.steps()["t"][-1] > 0 and np.all(np.isfinite(cp.z)) and np.all(np.isfinite(cp.phi_n))
+
+
+@pytest.mark.skipif(importlib.util.find_spec("gelkernels.inverse") is not None,
+                    reason="the inverse driver is part of this build")
+@pytest.mark.parametrize("cmd", ["inverse", "lcurve"])
+def test_inverse_commands_without_the_driver(cmd, capsys):
+    assert main([cmd, str(SMALL), "--quiet"]) == 2
+    assert "inverse analysis not available in this build" in capsys.readouterr().err
