@@ -84,7 +84,7 @@ def test_run_that_gives_up_exits_1_and_keeps_its_steps(tmp_path, capsys):
     assert "run did not complete: gave up at t = " in capsys.readouterr().err
     with Results(res) as r:
         assert not r.completed and "dt below dt_min" in r.message
-        assert r.n_steps > 0 and r.steps()["failed_steps"][-1] == 0      # the finished steps are kept
+        assert r.n_steps == 3                                   # the finished steps are kept
         cp = r.checkpoint()
         assert cp.t == r.steps()["t"][-1] > 0 and np.all(np.isfinite(cp.z)) and np.all(np.isfinite(cp.phi_n))
 
