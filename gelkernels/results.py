@@ -71,21 +71,24 @@ def _grow(ds, row):
 class ResultsWriter:
     """Create a results file for `model` running scenario `scn` (a validated scenario) and write
     into it step by step.  `resume` (a Results) copies its finished steps and outputs first
-    (restart).  Use as a context manager or call close()."""
+    (restart).  `threads`: the Taichi CPU threads in effect (0 or None: all cores), recorded
+    because restarts are bitwise only with the same value.  Use as a context manager or call
+    close()."""
 
-    def __init__(self, path, scn, model, linear_solver, resume=None):
+    def __init__(self, path, scn, model, linear_solver, threads=None, resume=None):
         from gelkernels.scenario.schema import UNIT_TABLE, GelScenario
 
         self.path, self.gel = path, isinstance(scn, GelScenario)
         self.t0 = time.perf_counter()
+        self.slot = 0          # checkpoint slot written next
         d = model.disc
         n_cp, (E, G), ndof = d.n_nodes, d.wq.shape, model.block * d.n_nodes
         f = self.f = h5py.File(path, "w", libver="latest")
         info = model.info()
         f.attrs.update(format=FORMAT, format_version=FORMAT_VERSION, kind=scn.kind, name=scn.name,
                        scenario=json.dumps(scn.to_dict(), sort_keys=True), versions=json.dumps(versions(model)),
-                       backend=info["backend"], device=info["device"], threads=int(scn.backend.threads or 0)
-                       if info["backend"] == "taichi" else 0, linear_solver=linear_solver,
+                       backend=info["backend"], device=info["device"],
+                       threads=int(threads or 0) if info["backend"] == "taichi" else 0, linear_solver=linear_solver,
                        units=json.dumps(UNIT_TABLE), created=datetime.now(timezone.utc).isoformat())
         s = model.surface
         mg = f.create_group("mesh")
@@ -151,8 +154,6 @@ class ResultsWriter:
                 self.f["checkpoint"][name][0] = old.f["checkpoint"][name][k]
             self.slot = 1
         self.t0 -= float(old.f["steps/wall_s"][n - 1]) if n else 0.0
-
-    slot = 0
 
     def step(self, rec):
         """on_step callback of solve_transient: checkpoint, step log, Newton rows, output."""

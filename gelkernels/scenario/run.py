@@ -2,8 +2,10 @@
 exports (DESIGN: data path).  `run` is the Python API behind `gelshell run`.
 
 Restart (gel_transient): with restart=True an existing results file is read (also one left by a
-killed run), its finished steps and last checkpoint are copied into a fresh file which replaces
-it, and the integration continues from the checkpoint's TransientState.  On a deterministic
+killed run), checked against this scenario (all tables but [output] and [backend]) and the
+backend, device and Taichi thread count in effect; its finished steps and last checkpoint are
+copied into a fresh file which replaces it, and the integration continues from the checkpoint's
+TransientState.  On a deterministic
 backend (warp:cpu; taichi:cpu with threads = 1) the final state is then bitwise the one of an
 uninterrupted run.
 """
@@ -34,10 +36,6 @@ class RunOutcome:
     exports: list = field(default_factory=list)
 
 
-def _physics(d):
-    return {k: v for k, v in d.items() if k != "output"}
-
-
 def results_path(scn, results=None):
     """Where a scenario's results go: `results`, else <output.directory>/<output.results>."""
     return os.fspath(results) if results else os.path.join(scn.output.directory, scn.results_name)
@@ -45,17 +43,23 @@ def results_path(scn, results=None):
 
 def _check_same_scenario(old, scn):
     new = scn.to_dict()
-    diff = sorted(k for k in set(old.scenario) | set(new) if k != "output" and old.scenario.get(k) != new.get(k))
+    diff = sorted(k for k in set(old.scenario) | set(new)
+                  if k not in ("output", "backend") and old.scenario.get(k) != new.get(k))
     if diff:
         raise RestartError(f"restart: {old.path} was written by a different scenario (differs in: "
                            f"{', '.join(diff)}); run without --restart to start over")
 
 
-def _check_same_backend(old, model):
+def _check_same_backend(old, model, threads):
+    """The restart must run where the file was computed (bitwise continuation): same backend,
+    device and, for Taichi, the same CPU thread count."""
     info = model.info()
-    if (old.info["backend"], old.info["device"]) != (info["backend"], info["device"]):
-        raise RestartError(f"restart: {old.path} was computed on {old.info['backend']}:{old.info['device']}, this "
-                           f"run is on {info['backend']}:{info['device']}; pass the same --backend/--device")
+    here = (info["backend"], info["device"], int(threads or 0) if info["backend"] == "taichi" else 0)
+    there = (old.info["backend"], old.info["device"], old.info["threads"])
+    if here != there:
+        raise RestartError(f"restart: {old.path} was computed on {there[0]}:{there[1]} (threads {there[2] or 'all'}), "
+                           f"this run is on {here[0]}:{here[1]} (threads {here[2] or 'all'}); pass the same "
+                           "--backend/--device/--threads")
 
 
 def run(scenario, backend=None, device=None, results=None, restart=False, quiet=False, figures=True,
@@ -92,9 +96,10 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
         print(f"restart: {path} does not exist; starting from t = 0")
     t_wall = time.perf_counter()
     try:
+        threads = threads or scn.backend.threads
         model = build_model(scn, backend, device, threads)
         if old is not None:
-            _check_same_backend(old, model)
+            _check_same_backend(old, model, threads)
     except Exception:
         if old is not None:
             old.close()
@@ -105,11 +110,11 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
     done_before = old.n_steps if old is not None else 0
     if old is not None:
         tmp = path + ".restart"
-        writer = ResultsWriter(tmp, scn, model, linear.name, resume=old)
+        writer = ResultsWriter(tmp, scn, model, linear.name, threads, resume=old)
         old.close()
         os.replace(tmp, path)
     else:
-        writer = ResultsWriter(path, scn, model, linear.name)
+        writer = ResultsWriter(path, scn, model, linear.name, threads)
     finished = False
     try:
         if isinstance(scn, GelScenario):
