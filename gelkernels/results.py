@@ -133,21 +133,13 @@ class ResultsWriter:
     def _copy(self, old):
         """Copy the finished steps, Newton rows, outputs and the valid checkpoint of `old`."""
         n = old.n_steps
-        for grp in ("steps", "outputs", "newton"):
+        # a step's Newton rows: its initial residual and one per iteration
+        n_newton = int(old.f["steps/newton_offset"][n - 1] + old.f["steps/newton_iterations"][n - 1] + 1) if n else 0
+        for grp, rows in (("steps", n), ("outputs", old.n_outputs), ("newton", n_newton)):
             for name, ds in self.f[grp].items():
-                src = old.f[grp][name]
-                rows = src.shape[0]
-                if grp == "steps":
-                    rows = n
-                elif grp == "newton":
-                    rows = int(old.f["steps/newton_offset"][n - 1] + old.f["steps/newton_iterations"][n - 1] + 1) \
-                        if n else 0
-                elif grp == "outputs":
-                    steps = old.f["outputs/step"][:]
-                    rows = int(np.sum(steps < n))
                 ds.resize(rows, axis=0)
                 if rows:
-                    ds[:rows] = src[:rows]
+                    ds[:rows] = old.f[grp][name][:rows]
         if self.gel and n:
             k = old._slot()
             for name in ("z", "phi", "state"):
