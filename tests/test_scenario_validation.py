@@ -70,6 +70,7 @@ CASES = [
     ("components", GEL, _set("bc.0.components", "xq"), "bc.0.components", "letters from 'xyz'"),
     ("node_missing", GEL, lambda d: d["bc"].append({"type": "fix_nodes", "nodes": [999], "components": "z"}) or d,
      "bc.2.nodes", "allowed: 0..35"),
+    ("value_type", GEL, _set("bc.0.value", "abc"), "bc.0.value", "prescribed displacement [mm]"),
     ("value_count", GEL, _set("bc.0.value", [0.0, 1.0]), "bc.0.value", "3 values"),
     ("units", GEL, _set("units", "m-kg-s"), "units", "'mm-N-s-mol-K'"),
     ("kind", GEL, _set("kind", "gel"), "kind", "'gel_transient', 'shell_static'"),

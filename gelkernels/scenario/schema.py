@@ -444,6 +444,8 @@ def _describe(loc):
         if members and isinstance(part, str) and part in members:
             ann, info = members[part], None
             continue
+        if typing.get_origin(core) is Union and isinstance(part, str):
+            continue        # a branch label of a union of plain types ('float', 'list[float]')
         if isinstance(part, int):
             path.append(str(part))
             args = typing.get_args(core)
@@ -482,7 +484,7 @@ def _format(exc: ValidationError):
         field, extra = _describe(e["loc"])
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "value_error":          # our validators state the value and the range
-            out.append((field, msg))
+            out.append((field, msg, ""))
             continue
         if e["type"] in ("union_tag_invalid", "union_tag_not_found"):
             tag = str(e.get("ctx", {}).get("discriminator", "type")).strip("'")
@@ -491,8 +493,14 @@ def _format(exc: ValidationError):
             msg = "unknown key"
         if "input" in e and e["type"] not in ("missing", "extra_forbidden") and not isinstance(e["input"], dict):
             msg += f" (got {e['input']!r})"
-        out.append((field, f"{msg}{'; ' + extra if extra else ''}"))
-    return out
+        out.append((field, msg, extra))
+    merged = {}
+    for field, msg, extra in out:            # the branches of a union report on one field
+        if field in merged:
+            merged[field] = (merged[field][0] + f"; or {msg}", merged[field][1] or extra)
+        else:
+            merged[field] = (msg, extra)
+    return [(f, f"{m}{'; ' + e if e else ''}") for f, (m, e) in merged.items()]
 
 
 # --------------------------------------------------------------------------- cross-field checks
