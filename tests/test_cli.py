@@ -89,9 +89,15 @@ def test_run_that_gives_up_exits_1_and_keeps_its_steps(tmp_path, capsys):
         assert cp.t == r.steps()["t"][-1] > 0 and np.all(np.isfinite(cp.z)) and np.all(np.isfinite(cp.phi_n))
 
 
-@pytest.mark.skipif(importlib.util.find_spec("gelkernels.inverse") is not None,
-                    reason="the inverse driver is part of this build")
+def _has_driver(fn):
+    if importlib.util.find_spec("gelkernels.inverse") is None:
+        return False
+    return hasattr(importlib.import_module("gelkernels.inverse"), fn)
+
+
 @pytest.mark.parametrize("cmd", ["inverse", "lcurve"])
 def test_inverse_commands_without_the_driver(cmd, capsys):
+    if _has_driver(f"cli_{cmd}"):
+        pytest.skip(f"gelkernels.inverse.cli_{cmd} is part of this build")
     assert main([cmd, str(SMALL), "--quiet"]) == 2
     assert "inverse analysis not available in this build" in capsys.readouterr().err
