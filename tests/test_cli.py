@@ -46,6 +46,11 @@ def test_run_export_info_end_to_end(short, tmp_path):
     r = _gelshell("export", res, "--out", tmp_path / "vtk", "--quiet", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert sorted(os.listdir(tmp_path / "vtk")) == ["s_000.vtu", "s_001.vtu", "s_series.h5", "s_series.xdmf"]
+    assert main(["figures", str(res), "--out", str(tmp_path / "figs"), "--kinds", "shape,force_displacement",
+                 "--quiet"]) == 0
+    assert sorted(os.listdir(tmp_path / "figs")) == ["small_sheet_force_displacement.png", "small_sheet_shape.png"]
+    assert main(["check", str(short), "--quiet"]) == 0
+    assert main(["--help"]) == 0 and main(["run"]) == 2          # argparse usage error
     r = _gelshell("info", cwd=tmp_path)
     assert r.returncode == 0
     info = json.loads(r.stdout)
