@@ -194,11 +194,13 @@ class ResultsWriter:
         f.flush()
 
     def finish(self, completed, message=""):
+        """Record whether the run completed and why not (status group), and flush."""
         self.f["status/completed"][0] = 1 if completed else 0
         self.f["status/message"][0] = message.encode("utf-8")[:_MSG]
         self.f.flush()
 
     def close(self):
+        """Close the file (idempotent)."""
         if self.f.id.valid:
             self.f.close()
 
@@ -243,11 +245,13 @@ class Results:
         self.close()
 
     def close(self):
+        """Close the file (idempotent)."""
         if self.f.id.valid:
             self.f.close()
 
     @property
     def is_gel(self):
+        """True for a gel_transient run."""
         return self.kind == "gel_transient"
 
     @property
@@ -270,18 +274,22 @@ class Results:
 
     @property
     def times(self):
+        """Output times [s] (gel runs; None for static ones)."""
         return self.f["outputs/time"][:self.n_outputs] if self.is_gel else None
 
     @property
     def load_factors(self):
+        """Output load factors (static runs; None for gel ones)."""
         return None if self.is_gel else self.f["outputs/load_factor"][:self.n_outputs]
 
     @property
     def completed(self):
+        """True when the run reached its end."""
         return bool(self.f["status/completed"][0])
 
     @property
     def message(self):
+        """Why the run did not complete ("" otherwise)."""
         return self.f["status/message"][0].decode("utf-8")
 
     def x(self, i=-1):
@@ -310,6 +318,7 @@ class Results:
         return self.f["newton/residual"][:], json.loads(self.f["newton"].attrs["fields"])
 
     def mesh(self):
+        """The /mesh datasets (dict of arrays) and attributes (thickness, dry_thickness, lambda0)."""
         g = self.f["mesh"]
         return {k: g[k][:] for k in g}, dict(g.attrs)
 

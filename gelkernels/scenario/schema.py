@@ -235,16 +235,22 @@ ShellBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm], Field
 
 # --------------------------------------------------------------------------- loads
 class PointForce(_Model):
+    """Dead force at a control point (F6)."""
+
     node: int = Field(ge=0, description="control point (flat index iu * nv + iv)")
     force: Vec3 = Field(description="dead force [N]")
 
 
 class EdgeForceSpec(_Model):
+    """Dead traction on a side (F6)."""
+
     side: Side
     force: Vec3 = Field(description="dead traction per unit initial length [N/mm]")
 
 
 class EdgeMomentSpec(_Model):
+    """Distributed moment about a fixed axis on a side (F6)."""
+
     side: Side
     axis: Vec3 = Field(description="fixed axis (non-zero 3-vector)")
     moment: float = Field(description="moment per unit initial length [N mm/mm]")
@@ -309,11 +315,15 @@ class BackendSettings(_Model):
 
 
 class Profile(_Model):
+    """Parameter line of the profile figure: along u (or v) at the other parameter `at`."""
+
     along: Literal["u", "v"] = "u"
     at: float = Field(default=0.5, ge=0, le=1, description="the other parameter of the line, in [0, 1]")
 
 
 class Monitor(_Model):
+    """Monitor point and component of the force-displacement figure."""
+
     point: Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=2, max_length=2)] = Field(
         default=[0.5, 0.5], description="parameter point (u, v) in [0, 1]^2 of the displacement")
     component: Axis = "z"
@@ -359,6 +369,7 @@ class _ScenarioBase(_Model):
 
     @property
     def results_name(self):
+        """File name of the results: [output].results or <name>.h5."""
         return self.output.results or f"{self.name}.h5"
 
 
