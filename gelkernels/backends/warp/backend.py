@@ -19,6 +19,8 @@ class WarpBackend:
 
     def __init__(self, device="cpu", threads=None):
         wp.config.quiet = True
+        if hasattr(wp, "LOG_WARNING"):      # newer Warp logs by level and ignores `quiet`
+            wp.config.log_level = wp.LOG_WARNING
         wp.init()
         if device.startswith("cuda") and not wp.is_cuda_available():
             raise RuntimeError("warp: no CUDA device available")
