@@ -39,6 +39,7 @@ def test_run_export_info_end_to_end(short, tmp_path):
     figs = [tmp_path / "run" / "small_sheet_profiles.png", tmp_path / "run" / "small_sheet_shape.png"]
     assert res.exists() and all(f.stat().st_size > 10_000 for f in figs)
     assert "completed" in r.stdout
+    assert "small_sheet:" in r.stderr and "200.0/200.0" in r.stderr       # the progress bar over time
     with Results(res) as h:
         assert h.completed and h.info["backend"] == "warp" and h.info["device"] == "cpu"
         assert h.times.tolist() == [100.0, 200.0] and h.scenario["name"] == "small_sheet"
@@ -86,7 +87,9 @@ def test_run_that_gives_up_exits_1_and_keeps_its_steps(tmp_path, capsys):
     rc = main(["run", str(write(d, tmp_path / "g.toml")), "--backend", "warp:cpu", "--results", str(res),
                "--quiet", "--no-figures"])
     assert rc == 1
-    assert "run did not complete: gave up at t = " in capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert "run did not complete: gave up at t = " in err
+    assert out == "" and "it/s" not in err and "s/s" not in err            # --quiet: no messages, no bars
     with Results(res) as r:
         assert not r.completed and "dt below dt_min" in r.message
         assert r.n_steps == 3                                   # the finished steps are kept
