@@ -39,7 +39,7 @@ def test_run_export_info_end_to_end(short, tmp_path):
     figs = [tmp_path / "run" / "small_sheet_profiles.png", tmp_path / "run" / "small_sheet_shape.png"]
     assert res.exists() and all(f.stat().st_size > 10_000 for f in figs)
     assert "completed" in r.stdout
-    assert "small_sheet:" in r.stderr and "200.0/200.0" in r.stderr       # the progress bar over time
+    assert "small_sheet: " in r.stderr and "s/s, dt=" in r.stderr          # the progress bar over time
     with Results(res) as h:
         assert h.completed and h.info["backend"] == "warp" and h.info["device"] == "cpu"
         assert h.times.tolist() == [100.0, 200.0] and h.scenario["name"] == "small_sheet"
