@@ -1,0 +1,61 @@
+"""Arc-length continuation (solvers/continuation.py) through the limit point of the
+incompressible neo-Hookean balloon (docs/verification.md, issue 7)."""
+import numpy as np
+import pytest
+
+from gelkernels.materials import NeoHookean, Section
+from gelkernels.model import ShellModel
+from gelkernels.nurbs.geometry import sphere_octant
+from solvers.continuation import ContinuationOptions, solve_arclength
+
+R0, T, MU = 10.0, 0.1, 1.0
+PTS_U, PTS_V = np.array([0.3, 0.7, 0.5, 0.1]), np.array([0.4, 0.2, 0.6, 0.9])
+
+
+def p_exact(lam):
+    return 2 * (T / R0) * MU * (1 / lam - lam ** -7)
+
+
+def balloon(backend):
+    m = ShellModel(sphere_octant(R0, n_u=3, n_v=3), NeoHookean(MU), Section(T, 3), backend=backend)
+    m.symmetry("u0", "y")
+    m.symmetry("u1", "x")
+    m.symmetry("v0", "z")
+    m.fix("v1", "xy")
+    m.add_pressure(1.0)
+    return m
+
+
+def stretch(m, x):
+    pts = m.deformed_surface(x).evaluate(PTS_U, PTS_V)
+    return np.linalg.norm(pts, axis=1) / R0
+
+
+def test_balloon_past_limit_point_to_stretch_2(backend):
+    """Follower pressure (lf = p) by cylindrical arc length from p = 0 through the limit point
+    p_max = 2 (t/R) mu (7^-1/6 - 7^-7/6) at lambda = 7^(1/6) up to lambda = 2: every converged point
+    within 0.5% of p = 2 (t/R) mu (1/lam - lam^-7) and the pressure falls after the limit point."""
+    m = balloon(backend)
+    res = solve_arclength(m, ContinuationOptions(arc_length=2.0),
+                          stop=lambda mod, x, lf: stretch(mod, x).mean() >= 2.0)
+    assert res.completed and res.failed_steps == 0, res.message
+    lams = []
+    for p, x in zip(res.load_factors, res.states):
+        lam = stretch(m, x)
+        assert np.all(np.abs(p_exact(lam) / p - 1) < 0.005), (p, lam)
+        lams.append(lam.mean())
+    lams, ps = np.array(lams), np.array(res.load_factors)
+    assert lams[-1] >= 2.0 and np.all(np.diff(lams) > 0)
+    lam_c = 7 ** (1 / 6)
+    assert ps.max() <= p_exact(lam_c) * 1.005
+    k = int(np.argmax(ps))                  # rising branch, then falling branch
+    assert np.all(np.diff(ps[:k + 1]) > 0) and np.all(np.diff(ps[k:]) < 0)
+    assert np.any(lams < lam_c - 0.05) and np.any(lams > lam_c + 0.05)
+    assert ps[-1] < 0.8 * ps.max()          # falling branch, followed under load control
+
+
+def test_continuation_rejects_bad_options():
+    with pytest.raises(ValueError, match="arc_length"):
+        ContinuationOptions(arc_length=-1.0)
+    with pytest.raises(ValueError, match="psi"):
+        ContinuationOptions(arc_length=1.0, psi=-1.0)
