@@ -12,7 +12,9 @@ import numpy as np
 from .assembly import GelAssembler
 from .materials import Gel, Section
 from .model import ShellModel
+from .model import _components
 from .sparsity import build_block_pattern
+from .surface_loads import SurfaceLoad
 
 
 class GelModel(ShellModel):
@@ -36,9 +38,12 @@ class GelModel(ShellModel):
         section = Section(thickness, n_thickness, lambda0=self.phi0 ** (-1.0 / 3.0), phi=self.phi0)
         super().__init__(surface, material, section, backend, device, ngauss, threads)
         self._mu_nodes = np.zeros(0, dtype=np.int64)
+        self.surface_loads = []
+        self.histories = []        # (dofs, history) of time-dependent prescribed displacements
 
     def _make_assembler(self):
-        pattern = build_block_pattern(self.disc.conn, self.disc.n_nodes, block=4)
+        pattern = build_block_pattern(self.disc.conn, self.disc.n_nodes, block=4,
+                                      extra_pairs=getattr(self, "_extra_pairs", None))
         return GelAssembler(self.disc, self.material, self.section, self.backend, pattern)
 
     # --- chemical boundary conditions (F8) -----------------------------------------
@@ -52,6 +57,37 @@ class GelModel(ShellModel):
     def mu_bar(self, t):
         """Prescribed chemical potential on solvent-contact sides at time t [s]."""
         return self.mu0 + (self.mu_i - self.mu0) * math.exp(-t / self.t_d)
+
+    # --- time-dependent displacement control and loads (F6, F8) -----------------------
+    def prescribe(self, nodes, components, history):
+        """Prescribe the displacement of control-point components as a function of time:
+        u(t) = history(t) [mm] for a callable, or linear interpolation in a table
+        (times [s], values [mm]) held constant outside it.  The reactions at these dofs are the
+        support forces (TransientResult.reactions at the output times)."""
+        nodes = np.atleast_1d(np.asarray(nodes, dtype=np.int64))
+        comps = _components(components)
+        if callable(history):
+            fn = history
+        else:
+            try:
+                tt, uu = (np.asarray(a, dtype=float) for a in history)
+            except (TypeError, ValueError) as exc:
+                raise ValueError("history must be a callable u(t) or a table (times, values)") from exc
+            if tt.ndim != 1 or tt.shape != uu.shape or tt.size < 1 or np.any(np.diff(tt) <= 0) \
+                    or not (np.all(np.isfinite(tt)) and np.all(np.isfinite(uu))):
+                raise ValueError("history table: times must increase strictly and match values "
+                                 "in length, all finite")
+            fn = lambda t, tt=tt, uu=uu: float(np.interp(t, tt, uu))  # noqa: E731
+        dofs = (self.block * nodes[:, None] + np.asarray(comps)[None, :]).ravel()
+        self.constraints.fix(dofs, 0.0)
+        self.histories.append((dofs, fn))
+        self._reduced = None
+
+    def add_pressure(self, p, elements=None):
+        """Follower pressure p [MPa] along a_1 x a_2, constant in time, on `elements` (global
+        element indices; default all) with its load stiffness (F6)."""
+        self.surface_loads.append(SurfaceLoad(self.disc, self.assembler.pattern, self.backend,
+                                              elements, pressure=p))
 
     # --- state and evaluation --------------------------------------------------------
     def initial_state(self):
@@ -67,6 +103,11 @@ class GelModel(ShellModel):
         X = self.disc.X
         zf[d[mech]] = X[d[mech] // 4, d[mech] % 4] + v[mech]
         zf[d[~mech]] = self.mu_bar(t)
+        for dofs, fn in self.histories:
+            u = float(fn(t))
+            if not math.isfinite(u):
+                raise ValueError(f"prescribed displacement history returned {u!r} at t = {t!r} s")
+            zf[dofs] = X[dofs // 4, dofs % 4] + u
         return z
 
     def external_force(self, t):
@@ -78,6 +119,8 @@ class GelModel(ShellModel):
         R -= self.point_forces
         for load in self.edge_loads:
             load.add(z[:, :3], 1.0, R, K)
+        for load in self.surface_loads:
+            load.add(z, 1.0, R, K)
         return R, K
 
     def field_masks(self):

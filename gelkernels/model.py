@@ -33,7 +33,7 @@ class ShellModel:
 
     def __init__(self, surface, material, section, backend=None, device=None, ngauss=None, threads=None):
         self.surface, self.material, self.section = surface, material, section
-        self.disc = discretize(surface, ngauss)
+        self.disc = self._discretize(ngauss)
         self.backend = get_backend(backend, device, threads)
         self.assembler = self._make_assembler()
         self.constraints = Constraints(self.block * self.disc.n_nodes)
@@ -42,6 +42,9 @@ class ShellModel:
         self.point_forces = np.zeros(self.block * self.disc.n_nodes)
         self.edge_loads = []
         self._reduced = None
+
+    def _discretize(self, ngauss):
+        return discretize(self.surface, ngauss)
 
     def _make_assembler(self):
         return ShellAssembler(self.disc, self.material, self.section, self.backend)

@@ -5,7 +5,12 @@
   could) does not build on this platform without SuiteSparse, so it is not offered.
 - "amg": pyamg smoothed aggregation with the rigid-body near-nullspace (translations and
   rotations about the current control points) as the preconditioner of scipy CG (symmetric
-  tangents) or GMRES (follower loads), on the diagonally scaled system.
+  tangents) or GMRES (follower loads), on the diagonally scaled system.  A saddle-point
+  system (Lagrange-multiplier rows: zero diagonal) is solved by GMRES on the whole system with
+  an augmented-Lagrangian block-triangular preconditioner (docs/multipatch.md):
+      P = [[K + g B^T B, B^T], [0, -I/g]],
+  K, B the scaled displacement block and constraint rows, g = 1; (K + g B^T B)^-1 by one AMG
+  cycle (it is SPD even where K alone is singular on the C0 space, e.g. interface hinges).
 """
 import numpy as np
 import scipy.sparse as sp
@@ -57,7 +62,7 @@ class AMGKrylovSolver:
         K = sp.csr_matrix(K)
         diag = np.abs(K.diagonal())
         if np.any(diag == 0):
-            raise LinearSolverError("amg: zero on the diagonal (an unconstrained dof?)")
+            return self._saddle(K, b, diag == 0, near_nullspace)
         d = 1.0 / np.sqrt(diag)
         D = sp.diags(d)
         A = (D @ K @ D).tocsr()
@@ -85,6 +90,63 @@ class AMGKrylovSolver:
             raise LinearSolverError(f"amg: {'CG' if symmetric else 'GMRES'} did not reach "
                                     f"rtol={self.rtol:g} in {count[0]} iterations "
                                     f"(relative residual {res:.2e})")
+        return x
+
+
+    def _saddle(self, K, b, is_mult, near_nullspace):
+        """Saddle point [[K, B^T], [B, 0]]: GMRES with the augmented-Lagrangian preconditioner
+        of the module docstring (rows with zero diagonal are the multiplier rows)."""
+        import pyamg
+
+        u, m = np.nonzero(~is_mult)[0], np.nonzero(is_mult)[0]
+        Kuu = K[u][:, u]
+        Bm = K[m][:, u]
+        if abs(Bm - K[u][:, m].T).max() > 1e-12 * max(abs(Bm).max(), 1e-300):
+            raise LinearSolverError("amg: zero-diagonal rows are not a symmetric constraint block")
+        d = 1.0 / np.sqrt(np.abs(Kuu.diagonal()))
+        if not np.all(np.isfinite(d)):
+            raise LinearSolverError("amg: zero on the displacement diagonal (an unconstrained dof?)")
+        rn = np.sqrt(np.asarray(Bm.multiply(Bm).sum(axis=1)).ravel() * 1.0)
+        Bs = sp.diags(1.0 / (rn * 1.0)) @ Bm @ sp.diags(d)      # unit rows on the scaled dofs
+        rn_scaled = np.sqrt(np.asarray(Bs.multiply(Bs).sum(axis=1)).ravel())
+        if np.any(rn_scaled == 0):
+            raise LinearSolverError("amg: an empty constraint row")
+        Bs = sp.diags(1.0 / rn_scaled) @ Bs
+        e = rn * rn_scaled                                         # B = diag(e) Bs D^-1
+        A = (sp.diags(d) @ Kuu @ sp.diags(d)).tocsr()
+        gam = 1.0
+        Ag = (A + gam * (Bs.T @ Bs)).tocsr()
+        B = near_nullspace[u] / d[:, None] if near_nullspace is not None else np.ones((len(u), 1))
+        ml = pyamg.smoothed_aggregation_solver(Ag, B=B, strength=("symmetric", {"theta": 0.0}),
+                                               smooth="energy", max_coarse=300)
+        Mg = ml.aspreconditioner(cycle=self.cycle)
+        nu, nm = len(u), len(m)
+        S = sp.bmat([[A, Bs.T], [Bs, None]]).tocsr()
+
+        def prec(v):
+            y2 = -gam * v[nu:]
+            y1 = Mg @ (v[:nu] - Bs.T @ y2)
+            return np.concatenate([y1, y2])
+
+        M = spla.LinearOperator((nu + nm, nu + nm), matvec=prec)
+        rhs = np.concatenate([d * b[u], b[m] / e])
+        count = [0]
+
+        def cb(_):
+            count[0] += 1
+
+        y, info = spla.gmres(S, rhs, M=M, rtol=self.rtol, atol=0.0, restart=self.restart,
+                             maxiter=max(1, self.maxiter // self.restart), callback=cb,
+                             callback_type="pr_norm")
+        x = np.empty_like(b, dtype=float)
+        x[u] = d * y[:nu]
+        x[m] = y[nu:] / e
+        self.stats["solves"] += 1
+        self.stats["krylov_iterations"].append(count[0])
+        if info != 0 or not np.all(np.isfinite(x)):
+            res = np.linalg.norm(K @ x - b) / max(np.linalg.norm(b), 1e-300)
+            raise LinearSolverError(f"amg: saddle-point GMRES did not reach rtol={self.rtol:g} in "
+                                    f"{count[0]} iterations (relative residual {res:.2e})")
         return x
 
 
