@@ -17,6 +17,22 @@ from .sparsity import build_block_pattern
 from .surface_loads import SurfaceLoad
 
 
+def _history(history):
+    """A function of time from a callable or a table (times [s], values) interpolated
+    linearly and held constant outside it."""
+    if callable(history):
+        return history
+    try:
+        tt, uu = (np.asarray(a, dtype=float) for a in history)
+    except (TypeError, ValueError) as exc:
+        raise ValueError("history must be a callable of t or a table (times, values)") from exc
+    if tt.ndim != 1 or tt.shape != uu.shape or tt.size < 1 or np.any(np.diff(tt) <= 0) \
+            or not (np.all(np.isfinite(tt)) and np.all(np.isfinite(uu))):
+        raise ValueError("history table: times must increase strictly and match values in "
+                         "length, all finite")
+    return lambda t: float(np.interp(t, tt, uu))
+
+
 class GelModel(ShellModel):
     """Coupled chemo-mechanical Kirchhoff-Love gel shell (F3-F8)."""
 
@@ -66,28 +82,18 @@ class GelModel(ShellModel):
         support forces (TransientResult.reactions at the output times)."""
         nodes = np.atleast_1d(np.asarray(nodes, dtype=np.int64))
         comps = _components(components)
-        if callable(history):
-            fn = history
-        else:
-            try:
-                tt, uu = (np.asarray(a, dtype=float) for a in history)
-            except (TypeError, ValueError) as exc:
-                raise ValueError("history must be a callable u(t) or a table (times, values)") from exc
-            if tt.ndim != 1 or tt.shape != uu.shape or tt.size < 1 or np.any(np.diff(tt) <= 0) \
-                    or not (np.all(np.isfinite(tt)) and np.all(np.isfinite(uu))):
-                raise ValueError("history table: times must increase strictly and match values "
-                                 "in length, all finite")
-            fn = lambda t, tt=tt, uu=uu: float(np.interp(t, tt, uu))  # noqa: E731
+        fn = _history(history)
         dofs = (self.block * nodes[:, None] + np.asarray(comps)[None, :]).ravel()
         self.constraints.fix(dofs, 0.0)
         self.histories.append((dofs, fn))
         self._reduced = None
 
-    def add_pressure(self, p, elements=None):
-        """Follower pressure p [MPa] along a_1 x a_2, constant in time, on `elements` (global
-        element indices; default all) with its load stiffness (F6)."""
-        self.surface_loads.append(SurfaceLoad(self.disc, self.assembler.pattern, self.backend,
-                                              elements, pressure=p))
+    def add_pressure(self, p, elements=None, history=None):
+        """Follower pressure p [MPa] along a_1 x a_2 on `elements` (global element indices;
+        default all) with its load stiffness (F6), times history(t) (callable or table as in
+        `prescribe`; default 1)."""
+        load = SurfaceLoad(self.disc, self.assembler.pattern, self.backend, elements, pressure=p)
+        self.surface_loads.append((load, _history(history) if history is not None else None))
 
     # --- state and evaluation --------------------------------------------------------
     def initial_state(self):
@@ -119,8 +125,11 @@ class GelModel(ShellModel):
         R -= self.point_forces
         for load in self.edge_loads:
             load.add(z[:, :3], 1.0, R, K)
-        for load in self.surface_loads:
-            load.add(z, 1.0, R, K)
+        for load, fn in self.surface_loads:
+            f = 1.0 if fn is None else float(fn(t))
+            if not math.isfinite(f):
+                raise ValueError(f"pressure history returned {f!r} at t = {t!r} s")
+            load.add(z, f, R, K)
         return R, K
 
     def field_masks(self):

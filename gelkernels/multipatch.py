@@ -446,9 +446,10 @@ class MultiPatchGelModel(_MultiPatch, GelModel):
                          ngauss, threads)
         self._finish_setup()
 
-    def add_pressure(self, p, patches=None):
-        """Follower pressure p [MPa], constant in time, on all patches or on `patches`."""
-        GelModel.add_pressure(self, p, None if patches is None else self.patch_elements(patches))
+    def add_pressure(self, p, patches=None, history=None):
+        """Follower pressure p [MPa] times history(t) (GelModel.add_pressure) on all patches
+        or on `patches`."""
+        GelModel.add_pressure(self, p, None if patches is None else self.patch_elements(patches), history)
 
     def initial_state(self):
         z, phi = GelModel.initial_state(self)

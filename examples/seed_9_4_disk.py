@@ -1,0 +1,65 @@
+"""Seed example 9.4: a clamped gel disk swelling from its edge while its centre is lifted.
+
+Disk R = 10 mm, T = 1 mm (dry; the initial state is swollen to phi0 = 0.999), seed gel
+parameters, one collapsed-centre patch of 16 x 16 quadratic elements (the exact circle's C0
+joins and the seam are coupled C1 by Lagrange multipliers; C1 is lost only at the centre).  The
+outer edge is clamped and touches the solvent (mu_bar(t), F8).  The vertical displacement of
+the centre control point and of its first ring is prescribed, u_A(t) = u t / 1 h (the paper
+gives the end values u = 3.2, 3.6, 4 mm, not the time program; a linear ramp is our reading),
+which also keeps the tangent plane at the centre horizontal.  Outputs: the vertical reaction at
+the clamped edge B vs u_A (paper Fig. 15b) and the shapes at 20, 40, 50, 60 min coloured by phi.
+
+Writes out/seed_9_4_u<u>.json, out/seed_9_4_u<u>_shapes.png, out/seed_9_4_force_displacement.png.
+
+    python examples/seed_9_4_disk.py --backend taichi
+"""
+import argparse
+
+import numpy as np
+from seed_common import seed_gel
+from seed_disks import force_displacement_figure, run_disk
+
+from gelkernels.multipatch import MultiPatchGelModel
+from gelkernels.nurbs.geometry import disk_collapsed_centre
+
+U_VALUES = (3.2, 3.6, 4.0)
+SHAPE_MIN = (20, 40, 50, 60)
+
+
+def build(backend, device, u_max, t_ramp=3600.0, n=16, radius=10.0):
+    """The 9.4 model; returns (model, centre node, clamped-edge nodes)."""
+    lam0 = 0.999 ** (-1.0 / 3.0)
+    m = MultiPatchGelModel([disk_collapsed_centre(radius * lam0, p=2, q=2, n_u=n, n_v=n)], seed_gel(),
+                           1.0 * lam0, phi0=0.999, mu0=0.0, t_d=300.0, backend=backend, device=device)
+    m.clamp((0, "v1"))
+    m.solvent_contact((0, "v1"))
+    centre, ring = m.pole_nodes((0, "v0"))
+    m.fix_nodes(np.append(ring, centre), "xy")
+    m.prescribe(np.append(ring, centre), "z", ([0.0, t_ramp], [0.0, u_max]))
+    edge = np.union1d(m._side((0, "v1"), 0), m._side((0, "v1"), 1))
+    return m, centre, edge
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", default="out")
+    ap.add_argument("--n", type=int, default=16, help="elements per direction")
+    a = ap.parse_args(argv)
+    curves, rc = {}, 0
+    for u in U_VALUES:
+        m, centre, edge = build(a.backend, a.device, u, n=a.n)
+        out, res = run_disk(m, f"seed_9_4_u{u:g}", 3600.0, [60.0 * t for t in SHAPE_MIN], edge, centre, a.out)
+        curves[f"u = {u:g} mm"] = out["force_displacement"]
+        F = np.array(out["force_displacement"]["F_B_N"])
+        print(f"u = {u:g} mm: {out['steps']} steps, {out['failed_steps']} failed, {out['wall_s']:.1f} s; "
+              f"F_B from {F[0]:.4g} N, max {F.max():.4g} N at u_A = "
+              f"{out['force_displacement']['u_A_mm'][int(F.argmax())]:.3g} mm, end {F[-1]:.4g} N")
+        rc |= 0 if res.completed else 1
+    force_displacement_figure(curves, f"{a.out}/seed_9_4_force_displacement.png")
+    return rc
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,98 @@
+"""Seed example 9.5: a composite gel disk (inner disk r = 5 mm, annulus 5-12 mm, dry sizes)
+of nine NURBS patches, swelling from its clamped outer edge under a lateral pressure on the
+inner disk.
+
+Layout: three 120-degree sectors x (inner disk 0-5 mm with a collapsed centre, rings 5-8.5 mm
+and 8.5-12 mm): nine rational quadratic patches, each an exact Bezier patch refined into
+elements; interfaces merged (C0) and coupled C1 by Lagrange multipliers (docs/multipatch.md);
+the centre is shared by the three inner patches and carries the pole constraint.  Thickness
+1 mm, seed gel parameters.  The outer edge is clamped and touches the solvent (mu_bar(t), F8).
+A follower pressure q = 5e-3 N/mm^2 acts on the inner disk, ramped linearly over the first
+`ramp` seconds (600 s; the paper does not give its time program).  Outputs: the vertical
+reaction at the clamped edge B vs the vertical displacement of the centre A (paper Fig. 18b)
+and the shapes at 30, 40, 50, 60 min coloured by phi.
+
+Writes out/seed_9_5.json, out/seed_9_5_shapes.png, out/seed_9_5_force_displacement.png.
+
+    python examples/seed_9_5_composite.py --backend taichi
+"""
+import argparse
+import math
+
+import numpy as np
+from seed_common import seed_gel
+from seed_disks import force_displacement_figure, run_disk
+
+from gelkernels.multipatch import MultiPatchGelModel
+from gelkernels.nurbs.geometry import annulus
+
+SHAPE_MIN = (30, 40, 50, 60)
+Q = 5.0e-3
+
+
+def composite_disk_patches(radii=(0.0, 5.0, 8.5, 12.0), n_sectors=3, n_u=6, n_v=(4, 3, 3), scale=1.0):
+    """Sectors x rings of exact rational quadratic annulus patches (u circumferential CCW,
+    v radial outward); patch index = ring * n_sectors + sector."""
+    pats = []
+    for ring in range(len(radii) - 1):
+        for k in range(n_sectors):
+            s = annulus(scale * radii[ring], scale * radii[ring + 1], 2, 2, n_u, n_v[ring],
+                        angle_deg=360.0 / n_sectors)
+            a = 2 * math.pi * k / n_sectors
+            c, si = math.cos(a), math.sin(a)
+            P = s.P.copy()
+            s.P[..., 0] = c * P[..., 0] - si * P[..., 1]
+            s.P[..., 1] = si * P[..., 0] + c * P[..., 1]
+            s.P[np.abs(s.P) < 1e-14 * scale * radii[-1]] = 0.0
+            pats.append(s)
+    return pats
+
+
+def build(backend, device, q=Q, ramp=600.0, n_u=6, n_v=(4, 3, 3), n_sectors=3):
+    """The 9.5 model; returns (model, centre node, clamped-edge nodes)."""
+    lam0 = 0.999 ** (-1.0 / 3.0)
+    m = MultiPatchGelModel(composite_disk_patches(n_sectors=n_sectors, n_u=n_u, n_v=n_v, scale=lam0),
+                           seed_gel(), 1.0 * lam0, phi0=0.999, mu0=0.0, t_d=300.0,
+                           backend=backend, device=device)
+    outer = [(2 * n_sectors + k, "v1") for k in range(n_sectors)]
+    for s in outer:
+        m.clamp(s)
+        m.solvent_contact(s)
+    for k in range(n_sectors):
+        m.pole_constraint((k, "v0"))
+    # a_u x a_v = -z here: a negative follower pressure pushes the inner disk up (+z)
+    m.add_pressure(-q, patches=list(range(n_sectors)), history=([0.0, ramp], [0.0, 1.0]))
+    centre, _ = m.pole_nodes((0, "v0"))
+    edge = np.unique(np.concatenate([m._side(s, layer) for s in outer for layer in (0, 1)]))
+    return m, centre, edge
+
+
+def pressure_resultant(m, z, t):
+    """Vertical resultant [N] of the pressure loads at state z, time t."""
+    R = np.zeros(m.block * m.disc.n_nodes)
+    for load, fn in m.surface_loads:
+        load.add(z, fn(t), R, None)
+    return float(-R[2::m.block].sum())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", default="out")
+    a = ap.parse_args(argv)
+    m, centre, edge = build(a.backend, a.device)
+    out, res = run_disk(m, "seed_9_5", 3600.0, [60.0 * t for t in SHAPE_MIN], edge, centre, a.out,
+                        extra=lambda mm, rr: {"pressure_resultant_N": [pressure_resultant(mm, z, t)
+                                                                       for t, z in zip(rr.times, rr.states)]})
+    force_displacement_figure({"q = 5e-3 N/mm^2": out["force_displacement"]},
+                              f"{a.out}/seed_9_5_force_displacement.png")
+    F = np.array(out["force_displacement"]["F_B_N"])
+    print(f"9.5: {out['steps']} steps, {out['failed_steps']} failed, {out['wall_s']:.1f} s; u_A at 1 h "
+          f"{out['force_displacement']['u_A_mm'][-1]:.3f} mm; F_B from {F[0]:.4g} to {F[-1]:.4g} N "
+          f"(extreme {F[np.argmax(np.abs(F))]:.4g} N)")
+    return 0 if res.completed else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
