@@ -242,16 +242,26 @@ def _concatenate_tables(layout, ngauss, n_total):
 class _MultiPatch:
     """Multi-patch behaviour shared by the shell and the gel model (module docstring)."""
 
-    def _setup_layout(self, surfaces, ngauss, merge_tol):
+    def _setup_layout(self, surfaces, ngauss, merge_tol, coupling, penalty):
+        if coupling not in ("lagrange", "penalty"):
+            raise ValueError(f"coupling must be 'lagrange' or 'penalty', got {coupling!r}")
+        if not (np.isfinite(penalty) and penalty > 0):
+            raise ValueError(f"penalty must be a finite number > 0, got {penalty!r}")
+        self.coupling, self.penalty = coupling, float(penalty)
         self.layout = PatchLayout(surfaces, merge_tol)
         self.surfaces = self.layout.surfaces
         self.n_cp = len(self.layout.X)
-        self.n_mult = self.layout.C.shape[0]
+        self.n_mult = self.layout.C.shape[0] if coupling == "lagrange" else 0
         n_total = self.n_cp + self.n_mult
         conn, R, dR, ddR, wq, ref, X, self.element_ranges = _concatenate_tables(self.layout, ngauss, n_total)
         C = self.layout.C.tocoo()
         self._c_row, self._c_col, self._c_val = C.row, C.col, C.data
-        self._extra_pairs = np.column_stack([C.col, self.n_cp + C.row]) if C.nnz else None
+        if coupling == "lagrange":
+            self._extra_pairs = np.column_stack([C.col, self.n_cp + C.row]) if C.nnz else None
+        else:
+            G = (self.layout.C.T @ self.layout.C).tocoo()
+            self._g_row, self._g_col, self._g_val = G.row, G.col, G.data
+            self._extra_pairs = np.column_stack([G.row, G.col]) if G.nnz else None
         pattern = build_block_pattern(conn, n_total, block=3, extra_pairs=self._extra_pairs)
         self._ngauss = ngauss
         return PatchDiscretization(self.surfaces, X, conn, R, dR, ddR, wq, ref, pattern)
@@ -262,7 +272,10 @@ class _MultiPatch:
     def _finish_setup(self):
         b = self.block
         pat = self.assembler.pattern
-        if self._c_val.size:
+        if self.coupling == "penalty" and self._g_val.size:
+            bi = pat.block_index(np.column_stack([self._g_row, self._g_col]))
+            self._k_g = np.stack([bi[:, 0, 1, i, i] for i in range(3)], axis=1)
+        if self.n_mult:
             bi = pat.block_index(np.column_stack([self._c_col, self.n_cp + self._c_row]))
             self._k_xl = np.stack([bi[:, 0, 1, i, i] for i in range(3)], axis=1)
             self._k_lx = np.stack([bi[:, 1, 0, i, i] for i in range(3)], axis=1)
@@ -332,7 +345,10 @@ class _MultiPatch:
 
     # --- coupling -----------------------------------------------------------------------
     def multipliers(self, x):
-        """Interface forces lambda (n_mult, 3) [N] (scaled by the coupling scale)."""
+        """Interface forces of the C1 rows (n_rows, 3) [N]: the multipliers lambda (scaled by
+        the coupling scale) or, with the penalty, penalty x scale x C (x - X)."""
+        if self.coupling == "penalty":
+            return self.penalty * self.coupling_scale * self.constraint_violation(x)
         return self.coupling_scale * np.asarray(x)[self.n_cp:, :3]
 
     def constraint_violation(self, x):
@@ -340,9 +356,16 @@ class _MultiPatch:
         return self.layout.C @ (np.asarray(x)[:self.n_cp, :3] - self.disc.X[:self.n_cp])
 
     def _add_coupling(self, x, R, K):
+        b, s = self.block, self.coupling_scale
+        if self.coupling == "penalty":
+            if self._g_val.size:
+                Rm = R.reshape(-1, b)
+                Rm[:self.n_cp, :3] += self.penalty * s * (self.layout.C.T @ self.constraint_violation(x))
+                if K is not None:
+                    K[self._k_g] += self.penalty * s * self._g_val[:, None]
+            return
         if not self.n_mult:
             return
-        b, s = self.block, self.coupling_scale
         lam = np.asarray(x)[self.n_cp:, :3]
         Rm = R.reshape(-1, b)
         Rm[:self.n_cp, :3] += s * (self.layout.C.T @ lam)
@@ -400,7 +423,7 @@ class _MultiPatch:
     def info(self):
         out = super().info()
         out.update(n_patches=len(self.surfaces), n_control_points=int(self.n_cp),
-                   n_constraint_rows=int(self.n_mult), coupling="lagrange")
+                   n_constraint_rows=int(self.layout.C.shape[0]), coupling=self.coupling)
         return out
 
 
@@ -408,12 +431,14 @@ class MultiPatchModel(_MultiPatch, ShellModel):
     """Kirchhoff-Love shell on several NURBS patches with C1 coupling by Lagrange multipliers
     (seed 9.5; module docstring).  Sides are (patch, side) pairs or 'k:side' strings.
 
-    The state x has n_cp + n_mult rows: control points, then the multipliers."""
+    The state x has n_cp + n_mult rows: control points, then the multipliers.
+    coupling="penalty" adds penalty * (modulus x thickness) * C^T C instead (no multipliers,
+    SPD, approximate: the C1 rows hold to O(1/penalty))."""
 
     def __init__(self, surfaces, material, section, backend=None, device=None, ngauss=None,
-                 threads=None, merge_tol=1e-9):
+                 threads=None, merge_tol=1e-9, coupling="lagrange", penalty=1e4):
         self.material, self.section = material, section
-        self._prebuilt = self._setup_layout(surfaces, ngauss, merge_tol)
+        self._prebuilt = self._setup_layout(surfaces, ngauss, merge_tol, coupling, penalty)
         super().__init__(None, material, section, backend, device, ngauss, threads)
         self._finish_setup()
 
@@ -440,8 +465,9 @@ class MultiPatchGelModel(_MultiPatch, GelModel):
     displacements by Lagrange multipliers; mu is C0 (merged nodes), which F7 needs."""
 
     def __init__(self, surfaces, material, thickness, phi0=0.999, mu0=0.0, t_d=300.0, n_thickness=5,
-                 backend=None, device=None, ngauss=None, threads=None, merge_tol=1e-9):
-        self._prebuilt = self._setup_layout(surfaces, ngauss, merge_tol)
+                 backend=None, device=None, ngauss=None, threads=None, merge_tol=1e-9,
+                 coupling="lagrange", penalty=1e4):
+        self._prebuilt = self._setup_layout(surfaces, ngauss, merge_tol, coupling, penalty)
         super().__init__(None, material, thickness, phi0, mu0, t_d, n_thickness, backend, device,
                          ngauss, threads)
         self._finish_setup()

@@ -14,6 +14,10 @@ sides), du = da + dlf db with dlf the root of the constraint's quadratic whose n
 the smaller angle with the old one; complex roots or no convergence halve Delta l and retry from
 the last converged point.  Delta l adapts as Delta l sqrt(target / iterations).
 
+Riks (constraint="riks"): the corrector moves in the hyperplane normal to the current step,
+Delta u . du + psi^2 Delta lf dlf ||q||^2 = 0 (linear in dlf, never complex; updated normal
+plane, Ramm 1981); the predictor is the same.
+
 Convergence: ||r|| <= rtol max(||lf q||, ||r_1||) (r_1: residual after the predictor), or at
 round-off ||r|| <= 1e-4 of that scale with ||du||_inf <= utol ||Delta u||_inf.
 """
@@ -30,18 +34,20 @@ class ContinuationOptions:
     """Parameters of the arc-length method (all checked on construction).
 
     arc_length: initial Delta l [mm, in the norm of the path dofs]; dl_min/dl_max: its bounds
-    (defaults arc_length/1024 and 16 arc_length); psi: load-term weight (0 = cylindrical);
+    (defaults arc_length/1024 and 16 arc_length); constraint: "cylindrical" (Crisfield's
+    quadratic constraint; with psi > 0 spherical) or "riks" (normal plane); psi: load-term weight;
     target_iterations: corrector iterations per step aimed at; max_iter: per step;
     max_steps: total accepted steps; rtol/utol: convergence (module docstring)."""
 
     arc_length: float
+    constraint: str = "cylindrical"
     dl_min: float = None
     dl_max: float = None
     psi: float = 0.0
     target_iterations: int = 5
     max_iter: int = 25
     max_steps: int = 200
-    rtol: float = 1e-9
+    rtol: float = 1e-10
     utol: float = 1e-10
 
     def __post_init__(self):
@@ -52,6 +58,8 @@ class ContinuationOptions:
         if not (0 < self.dl_min <= self.arc_length <= self.dl_max):
             raise ValueError("continuation: need 0 < dl_min <= arc_length <= dl_max, got "
                              f"{self.dl_min!r}, {self.arc_length!r}, {self.dl_max!r}")
+        if self.constraint not in ("cylindrical", "riks"):
+            raise ValueError(f"continuation.constraint must be 'cylindrical' or 'riks', got {self.constraint!r}")
         if not (math.isfinite(self.psi) and self.psi >= 0):
             raise ValueError(f"continuation.psi must be >= 0, got {self.psi!r}")
         for name in ("target_iterations", "max_iter", "max_steps"):
@@ -192,16 +200,13 @@ def _step(model, x0, lf0, dl, du_prev, dlf_prev, linear, opt, nns, mask):
         da, db = _solve_two(linear, K, -r, q, nns(x))
         qq = float(q @ q)
         w = Du + da
-        a1 = dot(db, db) + opt.psi ** 2 * qq
-        a2 = 2.0 * (dot(db, w) + opt.psi ** 2 * Dlf * qq)
-        a3 = dot(w, w) + opt.psi ** 2 * Dlf ** 2 * qq - dl ** 2
-        disc = a2 * a2 - 4.0 * a1 * a3
-        if disc < 0.0:
-            raise _StepFailure("complex roots of the arc-length constraint")
-        sq = math.sqrt(disc)
-        roots = ((-a2 + sq) / (2 * a1), (-a2 - sq) / (2 * a1))
-        cos = [dot(w + c * db, Du) for c in roots]
-        c = roots[int(np.argmax(cos))]
+        if opt.constraint == "riks":
+            den = dot(Du, db) + opt.psi ** 2 * Dlf * qq
+            if den == 0.0:
+                raise _StepFailure("the normal-plane constraint is tangent to the load direction")
+            c = -(dot(Du, da)) / den
+        else:
+            c = _cylinder_root(w, db, Du, Dlf, qq, dl, opt.psi, dot)
         du = da + c * db
         Du = Du + du
         Dlf += c
@@ -210,3 +215,17 @@ def _step(model, x0, lf0, dl, du_prev, dlf_prev, linear, opt, nns, mask):
         last_du = float(np.abs(du).max())
     raise _StepFailure(f"no convergence in {opt.max_iter} corrector iterations (|r| = {rn:.3e} of {scale:.3e})")
 
+
+def _cylinder_root(w, db, Du, Dlf, qq, dl, psi, dot):
+    """dlf solving ||w + dlf db||^2 + psi^2 (Delta lf + dlf)^2 qq = dl^2 whose new increment makes
+    the smaller angle with the current one (Crisfield 1981)."""
+    a1 = dot(db, db) + psi ** 2 * qq
+    a2 = 2.0 * (dot(db, w) + psi ** 2 * Dlf * qq)
+    a3 = dot(w, w) + psi ** 2 * Dlf ** 2 * qq - dl ** 2
+    disc = a2 * a2 - 4.0 * a1 * a3
+    if disc < 0.0:
+        raise _StepFailure("complex roots of the arc-length constraint")
+    sq = math.sqrt(disc)
+    roots = ((-a2 + sq) / (2 * a1), (-a2 - sq) / (2 * a1))
+    cos = [dot(w + c * db, Du) for c in roots]
+    return roots[int(np.argmax(cos))]

@@ -31,14 +31,16 @@ def stretch(m, x):
     return np.linalg.norm(pts, axis=1) / R0
 
 
-def test_balloon_past_limit_point_to_stretch_2(backend):
+@pytest.mark.parametrize("constraint", ["cylindrical", "riks"])
+def test_balloon_past_limit_point_to_stretch_2(backend, constraint):
     """Follower pressure (lf = p) by cylindrical arc length from p = 0 through the limit point
     p_max = 2 (t/R) mu (7^-1/6 - 7^-7/6) at lambda = 7^(1/6) up to lambda = 2: every converged point
     within 0.5% of p = 2 (t/R) mu (1/lam - lam^-7) and the pressure falls after the limit point."""
     m = balloon(backend)
-    res = solve_arclength(m, ContinuationOptions(arc_length=2.0),
+    res = solve_arclength(m, ContinuationOptions(arc_length=1.0, dl_max=1.5, constraint=constraint),
                           stop=lambda mod, x, lf: stretch(mod, x).mean() >= 2.0)
     assert res.completed and res.failed_steps == 0, res.message
+    assert len(res.load_factors) >= 10
     lams = []
     for p, x in zip(res.load_factors, res.states):
         lam = stretch(m, x)
@@ -57,5 +59,7 @@ def test_balloon_past_limit_point_to_stretch_2(backend):
 def test_continuation_rejects_bad_options():
     with pytest.raises(ValueError, match="arc_length"):
         ContinuationOptions(arc_length=-1.0)
+    with pytest.raises(ValueError, match="constraint"):
+        ContinuationOptions(arc_length=1.0, constraint="crisp")
     with pytest.raises(ValueError, match="psi"):
         ContinuationOptions(arc_length=1.0, psi=-1.0)

@@ -77,6 +77,31 @@ def test_plate_split_matches_single_patch(backend, n):
     assert err > 1e-2 * scale
 
 
+def test_penalty_coupling_converges_to_lagrange(backend):
+    """coupling='penalty' (direct solver): the 4-patch plate approaches the single patch as
+    1/penalty (1e-6 relative at penalty 1e4) with the C1 rows violated by O(1/penalty)."""
+    single = plate(backend)
+    x1 = solve_static(single, [1.0]).x
+    errs = []
+    for g in (1e2, 1e4):
+        surf = rectangle(2.0, 1.0, p=2, q=2, nx=8, ny=4)
+        m = MultiPatchModel(quarters(surf), SaintVenantKirchhoff(1.0e4, 0.3), Section(0.05, 3),
+                            backend=backend, coupling="penalty", penalty=g)
+        assert m.n_mult == 0 and m.info()["coupling"] == "penalty"
+        for s in ((0, "u0"), (1, "u0")):
+            m.clamp(s)
+        for s in ((2, "u1"), (3, "u1")):
+            m.fix(s, "xyz")
+        m.add_pressure(1e-3)
+        x = solve_static(m, [1.0]).x
+        err, scale = max_difference(single, x1, m, x, 4)
+        errs.append(err / scale)
+    assert errs[1] <= 1e-6 and 50 < errs[0] / errs[1] < 200
+    with pytest.raises(ValueError, match="coupling"):
+        MultiPatchModel(quarters(surf), SaintVenantKirchhoff(1.0e4, 0.3), Section(0.05, 3),
+                        backend=backend, coupling="nitsche")
+
+
 def roof(backend, patches):
     """Scordelis-Lo roof (test_shell_benchmarks.scordelis_lo), 8x8 cubic, with the knots at
     u = v = 0.5 of multiplicity 2 (C1) so that the split patches span the same space."""
