@@ -11,8 +11,7 @@ import numpy as np
 
 from .assembly import GelAssembler
 from .materials import Gel, Section
-from .model import ShellModel
-from .model import _components
+from .model import ShellModel, _components
 from .sparsity import build_block_pattern
 from .surface_loads import SurfaceLoad
 

@@ -50,7 +50,7 @@ from .surface_loads import SurfaceLoad
 # --------------------------------------------------------------------------- geometry tools
 def split_patch(surface, direction, value):
     """Split a NURBS patch at parameter `value` in `direction` ('u' or 'v') into two patches on
-    [0, 1] (knot inserted to multiplicity p there); the union is the same surface and, with
+    [0, 1] (knot inserted to multiplicity p there, docs/nurbs.md); the union is the same surface and, with
     C1 coupling, the same spline space when the knot had multiplicity p - 1 before."""
     d = {"u": 0, "v": 1}.get(direction)
     if d is None:
@@ -231,7 +231,7 @@ def _concatenate_tables(layout, ngauss, n_total):
         if np.any(~np.isfinite(geo.jac)) or np.any(geo.jac <= 0):
             raise ValueError(f"patch {k}: the parametrisation is singular at a quadrature point")
         refs.append(np.concatenate([geo.a_ab, geo.b_ab, geo.jac[..., None]], axis=-1))
-    cat = lambda name: np.ascontiguousarray(np.concatenate([getattr(t, name) for t in tabs]))  # noqa: E731
+    cat = lambda name: np.ascontiguousarray(np.concatenate([getattr(t, name) for t in tabs]))
     X = np.zeros((n_total, 3))
     X[:len(layout.X)] = layout.X
     ranges = np.cumsum([0] + [t.n_elem for t in tabs])
@@ -304,7 +304,7 @@ class _MultiPatch:
         return np.unique(self.layout.maps[k][side_dofs(self.surfaces[k], s, layer)])
 
     def pole_nodes(self, side):
-        """(centre node, first-ring nodes) of a collapsed side (a disk centre)."""
+        """(centre node, first-ring nodes) of a collapsed side (a disk centre; seed 9.4)."""
         e = self._side(side, 0)
         if len(e) != 1:
             raise ValueError(f"side {side!r} is not collapsed to one point (it has {len(e)} nodes)")
@@ -321,12 +321,12 @@ class _MultiPatch:
         self._reduced = None
 
     def patch_elements(self, patches):
-        """Global element indices of the given patches."""
+        """Global element indices of the given patches (for patch-restricted loads, F6)."""
         ks = [self._patch(k) for k in np.atleast_1d(patches).tolist()]
         return np.concatenate([np.arange(self.element_ranges[k], self.element_ranges[k + 1]) for k in ks])
 
     def deformed_surface(self, x, patch=0):
-        """Patch `patch` with its control points taken from x."""
+        """Patch `patch` with its control points taken from x (F2 mid-surface)."""
         k = self._patch(patch)
         s = self.surfaces[k].copy()
         s.P = np.asarray(x, dtype=float)[self.layout.maps[k], :3].reshape(s.P.shape).copy()
@@ -352,7 +352,8 @@ class _MultiPatch:
         return self.coupling_scale * np.asarray(x)[self.n_cp:, :3]
 
     def constraint_violation(self, x):
-        """C (x - X) over the control points (n_mult, 3) [mm]: the C1 rows' residual."""
+        """C (x - X) over the control points (n_rows, 3) [mm]: the C1 rows' residual
+        (docs/multipatch.md, "C1 coupling")."""
         return self.layout.C @ (np.asarray(x)[:self.n_cp, :3] - self.disc.X[:self.n_cp])
 
     def _add_coupling(self, x, R, K):

@@ -186,7 +186,7 @@ def _step(model, x0, lf0, dl, du_prev, dlf_prev, linear, opt, nns, mask):
     Du = Dlf * db
     x = x0 + red.expand(Du).reshape(shape)
     lf = lf0 + Dlf
-    scale = None
+    scale, last_du = None, math.inf
     for it in range(1, opt.max_iter + 1):
         r, q, K = _affine(model, x, lf, True)
         rn = float(np.linalg.norm(r))

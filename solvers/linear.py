@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+
 class LinearSolverError(RuntimeError):
     """A linear solve failed (singular matrix, Krylov method did not converge)."""
 

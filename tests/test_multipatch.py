@@ -6,7 +6,11 @@ import pytest
 from gelkernels.materials import SaintVenantKirchhoff, Section
 from gelkernels.model import ShellModel
 from gelkernels.multipatch import MultiPatchModel, PatchLayout, split_patch
-from gelkernels.nurbs.geometry import cylindrical_panel, disk_collapsed_centre, rectangle
+from gelkernels.nurbs.geometry import (
+    cylindrical_panel,
+    disk_collapsed_centre,
+    rectangle,
+)
 from solvers.linear import AMGKrylovSolver
 from solvers.static import solve_static
 
