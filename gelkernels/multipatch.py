@@ -292,7 +292,8 @@ class _MultiPatch:
         return int(k)
 
     def _side(self, side, layer=0):
-        """Global nodes of a side given as (patch, side) or 'k:side' (e.g. '2:v1')."""
+        """Global nodes of the `layer`-th control-point row of a side given as (patch, side) or
+        'k:side' (e.g. '2:v1'), ordered along the edge (merged points repeat)."""
         if isinstance(side, str) and ":" in side:
             k, s = side.split(":", 1)
             side = (int(k), s)
@@ -301,14 +302,14 @@ class _MultiPatch:
         k, s = self._patch(side[0]), side[1]
         if s not in SIDES:
             raise ValueError(f"side must be one of {SIDES}, got {s!r}")
-        return np.unique(self.layout.maps[k][side_dofs(self.surfaces[k], s, layer)])
+        return self.layout.maps[k][side_dofs(self.surfaces[k], s, layer)]
 
     def pole_nodes(self, side):
         """(centre node, first-ring nodes) of a collapsed side (a disk centre; seed 9.4)."""
-        e = self._side(side, 0)
+        e = np.unique(self._side(side, 0))
         if len(e) != 1:
             raise ValueError(f"side {side!r} is not collapsed to one point (it has {len(e)} nodes)")
-        return int(e[0]), np.setdiff1d(self._side(side, 1), e)
+        return int(e[0]), np.setdiff1d(np.unique(self._side(side, 1)), e)
 
     def pole_constraint(self, side, normal="z"):
         """Tie the `normal` component of the first ring around a collapsed side to the centre:

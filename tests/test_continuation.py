@@ -63,3 +63,34 @@ def test_continuation_rejects_bad_options():
         ContinuationOptions(arc_length=1.0, constraint="crisp")
     with pytest.raises(ValueError, match="psi"):
         ContinuationOptions(arc_length=1.0, psi=-1.0)
+
+
+def test_two_patch_balloon_continuation_with_multipliers(backend):
+    """The balloon octant split into two patches (C1 by Lagrange multipliers): arc length with
+    the multipliers left out of the path norm (path_mask) passes the limit point to lambda = 1.6
+    within 0.5% of the analytic pressure, the C1 rows held to round-off."""
+    from gelkernels.multipatch import MultiPatchModel, split_patch
+
+    pats = split_patch(sphere_octant(R0, n_u=4, n_v=3), "u", 0.5)
+    m = MultiPatchModel(pats, NeoHookean(MU), Section(T, 3), backend=backend)
+    m.symmetry((0, "u0"), "y")
+    m.symmetry((1, "u1"), "x")
+    for k in (0, 1):
+        m.symmetry((k, "v0"), "z")
+        m.fix((k, "v1"), "xy")
+    m.add_pressure(1.0)
+    mask = m.path_mask()
+    assert mask.sum() == m.reduced.n - m.active_multipliers > 0
+
+    def lam_of(x):
+        return np.concatenate([np.linalg.norm(m.deformed_surface(x, k).evaluate(PTS_U, PTS_V), axis=1)
+                               for k in (0, 1)]) / R0
+
+    res = solve_arclength(m, ContinuationOptions(arc_length=1.0, dl_max=1.5),
+                          stop=lambda mod, x, lf: lam_of(x).mean() >= 1.6)
+    assert res.completed and res.failed_steps == 0, res.message
+    for p, x in zip(res.load_factors, res.states):
+        assert np.all(np.abs(p_exact(lam_of(x)) / p - 1) < 0.005)
+        assert np.abs(m.constraint_violation(x)).max() <= 1e-10 * R0
+    ps = np.array(res.load_factors)
+    assert ps[-1] < ps.max() and lam_of(res.x).mean() >= 1.6
