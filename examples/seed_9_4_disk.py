@@ -4,7 +4,8 @@ Disk R = 10 mm, T = 1 mm (dry; the initial state is swollen to phi0 = 0.999), se
 parameters, one collapsed-centre patch of 16 x 16 quadratic elements (the exact circle's C0
 joins and the seam are coupled C1 by Lagrange multipliers; C1 is lost only at the centre).  The
 outer edge is clamped and touches the solvent (mu_bar(t), F8).  The vertical displacement of
-the centre control point and of its first ring is prescribed, u_A(t) = u t / 1 h (the paper
+the centre control point and of its first ring is prescribed, u_A(t) = u t / 1 h, their
+in-plane displacements held at zero (the paper
 gives the end values u = 3.2, 3.6, 4 mm, not the time program; a linear ramp is our reading),
 which also keeps the tangent plane at the centre horizontal.  Outputs: the vertical reaction at
 the clamped edge B vs u_A (paper Fig. 15b) and the shapes at 20, 40, 50, 60 min coloured by phi.
