@@ -53,8 +53,11 @@ class AMGKrylovSolver:
 
     name = "amg"
 
-    def __init__(self, rtol=1e-12, maxiter=5000, restart=200, cycle="W"):
+    def __init__(self, rtol=1e-12, maxiter=5000, restart=200, cycle="W", saddle_gamma=1.0):
         self.rtol, self.maxiter, self.restart, self.cycle = rtol, maxiter, restart, cycle
+        if not (np.isfinite(saddle_gamma) and saddle_gamma > 0):
+            raise ValueError(f"saddle_gamma must be a finite number > 0, got {saddle_gamma!r}")
+        self.saddle_gamma = float(saddle_gamma)
         self.stats = {"solves": 0, "krylov_iterations": []}
 
     def solve(self, K, b, near_nullspace=None):
@@ -115,7 +118,7 @@ class AMGKrylovSolver:
         Bs = sp.diags(1.0 / rn_scaled) @ Bs
         e = rn * rn_scaled                                         # B = diag(e) Bs D^-1
         A = (sp.diags(d) @ Kuu @ sp.diags(d)).tocsr()
-        gam = 1.0
+        gam = self.saddle_gamma
         Ag = (A + gam * (Bs.T @ Bs)).tocsr()
         B = near_nullspace[u] / d[:, None] if near_nullspace is not None else np.ones((len(u), 1))
         ml = pyamg.smoothed_aggregation_solver(Ag, B=B, strength=("symmetric", {"theta": 0.0}),
