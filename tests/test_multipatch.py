@@ -197,3 +197,5 @@ def test_layout_rejects_bad_input():
         PatchLayout([a, kinked])
     with pytest.raises(ValueError, match="direction"):
         split_patch(a, "w", 0.5)
+    with pytest.raises(ValueError, match="saddle_gamma"):
+        AMGKrylovSolver(saddle_gamma=0.0)
