@@ -166,6 +166,17 @@ class PatchLayout:
                     continue                         # collapsed side (pole)
                 key = tuple(sorted(set(e.tolist())))
                 edges.setdefault(key, []).append((k, side, e, self.maps[k][side_dofs(s, side, 1)]))
+        owner = {}
+        for key in edges:
+            for node in key:
+                owner.setdefault(node, []).append(key)
+        for node, keys in owner.items():
+            for i, k1 in enumerate(keys):
+                for k2 in keys[i + 1:]:
+                    if len(set(k1) & set(k2)) >= 2:
+                        raise ValueError(f"patch sides {[g[:2] for g in edges[k1]]} and "
+                                         f"{[g[:2] for g in edges[k2]]} share part of an edge: "
+                                         "non-conforming interface (the control rows must match)")
         for key, group in edges.items():
             if len(group) > 2:
                 raise ValueError(f"{len(group)} patch sides share one edge ({[g[:2] for g in group]}): "

@@ -195,6 +195,9 @@ def test_layout_rejects_bad_input():
     kinked.P[1:, :, 2] = 0.3 * (kinked.P[1:, :, 0] - 1.0)          # slope jump at x = 1
     with pytest.raises(ValueError, match="collinear"):
         PatchLayout([a, kinked])
+    fine = rectangle(1.0, 1.0, p=2, q=2, nx=2, ny=4, origin=(1.0, 0.0, 0.0))   # 6 vs 4 rows
+    with pytest.raises(ValueError, match="non-conforming"):
+        PatchLayout([rectangle(1.0, 1.0, p=2, q=2, nx=2, ny=2), fine])
     with pytest.raises(ValueError, match="direction"):
         split_patch(a, "w", 0.5)
     with pytest.raises(ValueError, match="saddle_gamma"):
