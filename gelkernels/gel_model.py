@@ -11,8 +11,25 @@ import numpy as np
 
 from .assembly import GelAssembler
 from .materials import Gel, Section
-from .model import ShellModel
+from .model import ShellModel, _components
 from .sparsity import build_block_pattern
+from .surface_loads import SurfaceLoad
+
+
+def _history(history):
+    """A function of time from a callable or a table (times [s], values) interpolated
+    linearly and held constant outside it."""
+    if callable(history):
+        return history
+    try:
+        tt, uu = (np.asarray(a, dtype=float) for a in history)
+    except (TypeError, ValueError) as exc:
+        raise ValueError("history must be a callable of t or a table (times, values)") from exc
+    if tt.ndim != 1 or tt.shape != uu.shape or tt.size < 1 or np.any(np.diff(tt) <= 0) \
+            or not (np.all(np.isfinite(tt)) and np.all(np.isfinite(uu))):
+        raise ValueError("history table: times must increase strictly and match values in "
+                         "length, all finite")
+    return lambda t: float(np.interp(t, tt, uu))
 
 
 class GelModel(ShellModel):
@@ -36,9 +53,12 @@ class GelModel(ShellModel):
         section = Section(thickness, n_thickness, lambda0=self.phi0 ** (-1.0 / 3.0), phi=self.phi0)
         super().__init__(surface, material, section, backend, device, ngauss, threads)
         self._mu_nodes = np.zeros(0, dtype=np.int64)
+        self.surface_loads = []
+        self.histories = []        # (dofs, history) of time-dependent prescribed displacements
 
     def _make_assembler(self):
-        pattern = build_block_pattern(self.disc.conn, self.disc.n_nodes, block=4)
+        pattern = build_block_pattern(self.disc.conn, self.disc.n_nodes, block=4,
+                                      extra_pairs=getattr(self, "_extra_pairs", None))
         return GelAssembler(self.disc, self.material, self.section, self.backend, pattern)
 
     # --- chemical boundary conditions (F8) -----------------------------------------
@@ -60,6 +80,27 @@ class GelModel(ShellModel):
         """Prescribed chemical potential on solvent-contact sides at time t [s]."""
         return self.mu0 + (self.mu_i - self.mu0) * math.exp(-t / self.t_d)
 
+    # --- time-dependent displacement control and loads (F6, F8) -----------------------
+    def prescribe(self, nodes, components, history):
+        """Prescribe the displacement of control-point components as a function of time:
+        u(t) = history(t) [mm] for a callable, or linear interpolation in a table
+        (times [s], values [mm]) held constant outside it.  The reactions at these dofs are the
+        support forces (TransientResult.reactions at the output times)."""
+        nodes = np.atleast_1d(np.asarray(nodes, dtype=np.int64))
+        comps = _components(components)
+        fn = _history(history)
+        dofs = (self.block * nodes[:, None] + np.asarray(comps)[None, :]).ravel()
+        self.constraints.fix(dofs, 0.0)
+        self.histories.append((dofs, fn))
+        self._reduced = None
+
+    def add_pressure(self, p, elements=None, history=None):
+        """Follower pressure p [MPa] along a_1 x a_2 on `elements` (global element indices;
+        default all) with its load stiffness (F6), times history(t) (callable or table as in
+        `prescribe`; default 1)."""
+        load = SurfaceLoad(self.disc, self.assembler.pattern, self.backend, elements, pressure=p)
+        self.surface_loads.append((load, _history(history) if history is not None else None))
+
     # --- state and evaluation --------------------------------------------------------
     def initial_state(self):
         """z0 = (X, mu_i) and the quadrature-point phi history (all phi0)."""
@@ -74,6 +115,11 @@ class GelModel(ShellModel):
         X = self.disc.X
         zf[d[mech]] = X[d[mech] // 4, d[mech] % 4] + v[mech]
         zf[d[~mech]] = self.mu_bar(t)
+        for dofs, fn in self.histories:
+            u = float(fn(t))
+            if not math.isfinite(u):
+                raise ValueError(f"prescribed displacement history returned {u!r} at t = {t!r} s")
+            zf[dofs] = X[dofs // 4, dofs % 4] + u
         return z
 
     def external_force(self, t):
@@ -85,6 +131,11 @@ class GelModel(ShellModel):
         R -= self.point_forces
         for load in self.edge_loads:
             load.add(z[:, :3], 1.0, R, K)
+        for load, fn in self.surface_loads:
+            f = 1.0 if fn is None else float(fn(t))
+            if not math.isfinite(f):
+                raise ValueError(f"pressure history returned {f!r} at t = {t!r} s")
+            load.add(z, f, R, K)
         return R, K
 
     def field_masks(self):
