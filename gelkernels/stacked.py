@@ -2,7 +2,8 @@
 
 The members share the mesh, the material and the section (what the element kernel reads) and
 may differ in everything the boundary carries: the environment mu0, the dry-state mu_i of the
-solvent-contact program, t_d, prescribed displacements, point forces (F8).  Their
+solvent-contact program, t_d, prescribed displacements and their time histories, point forces
+(F8); pressure and edge loads are not stacked.  Their
 discretisations are concatenated (connectivity offset by k n_cp), so one kernel launch covers
 N x elements on the fixed block-diagonal pattern, and one Newton iteration solves all members
 at once.  A common time step serves every member: solve_transient on a StackedGelModel cuts
@@ -47,8 +48,9 @@ class StackedGelModel(GelModel):
         _same(members, "section", lambda m: m.section.thickness_rule())
         _same(members, "section thickness", lambda m: (m.section.dry_thickness, m.section.lambda0))
         for k, m in enumerate(members):
-            if m.edge_loads:
-                raise ValueError(f"members[{k}]: edge loads are not supported in a stack")
+            if m.edge_loads or m.surface_loads:
+                raise ValueError(f"members[{k}]: edge and surface loads (pressure) are not supported "
+                                 "in a stack; solve such members one by one")
         self.members = members
         self.n_members = n = len(members)
         self.surface, self.material, self.section = first.surface, first.material, first.section
@@ -68,7 +70,7 @@ class StackedGelModel(GelModel):
             for s, t in m.constraints.ties.items():
                 self.constraints.ties[s + off] = t + off
         self.point_forces = np.concatenate([m.point_forces for m in members])
-        self.edge_loads = []
+        self.edge_loads, self.surface_loads, self.histories = [], [], []   # members apply their own
         self._reduced = None
         self._nn = nn
 

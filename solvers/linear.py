@@ -46,7 +46,8 @@ class DirectSolver:
                            diag_pivot_thresh=0.1, options={"SymmetricMode": True})
         except RuntimeError as exc:
             raise LinearSolverError(f"direct solver: {exc}") from exc
-        x = d * lu.solve(d * b)
+        dc = d if np.ndim(b) == 1 else d[:, None]     # one or several right-hand sides
+        x = dc * lu.solve(dc * b)
         if not np.all(np.isfinite(x)):
             raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
         return x
