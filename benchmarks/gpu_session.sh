@@ -8,7 +8,7 @@ OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 case "$1" in
 tests)
     nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv | tee "$OUT/card.txt"
-    python3 -m pytest -q -m gpu -p no:cacheprovider tests/test_gpu.py 2>&1 | tail -25 | tee "$OUT/gpu_tests.txt"
+    python3 -m pytest -q -s -m gpu -p no:cacheprovider tests/test_gpu.py 2>&1 | grep -v "^Warp\|^ \|Module" | tail -40 | tee "$OUT/gpu_tests.txt"
     (cd benchmarks && python3 gpu_ceilings.py 2>&1 | tail -2
      python3 bench_assembly.py --configs taichi:cpu:2 warp:cpu taichi:cuda warp:cuda \
          --sizes 20 64 128 256 512 --cpu-max 256 --repeats 3 --tag _gpu 2>&1 | grep -v "^Warp\|^ \|Module") ;;
