@@ -30,5 +30,5 @@ warp)
     python3 bench_seed_forward.py --configs warp:cpu warp:cuda --tag _gpu_warp 2>&1 | quiet
     cd .. ;;
 esac
-cp benchmarks/results/*_gpu*.json "$OUT"/ 2>/dev/null
+cp benchmarks/results/*gpu*.json "$OUT"/ 2>/dev/null
 ls "$OUT"
