@@ -15,15 +15,33 @@ from .model import ShellModel
 from .sparsity import build_block_pattern
 
 
+def phi0_from_mu_i(material, mu_i):
+    """The initial polymer fraction phi0 in (phi_free, 1) with mu_loc(phi0) = mu_i for the flat,
+    stress-free isotropically swollen state (F3, F5): the inverse of Gel.mu_free on the dry side
+    of free swelling.  mu_i must lie in (mu_free(1 - 1e-12), 0) [N mm/mol]."""
+    from scipy.optimize import brentq
+
+    lo_mu = material.mu_free(1.0 - 1e-12)
+    if not (isinstance(mu_i, (int, float)) and math.isfinite(mu_i) and lo_mu < mu_i < 0.0):
+        raise ValueError(f"mu_i must lie in ({lo_mu:.6g}, 0) N mm/mol (phi0 in (phi_free, 1)), got {mu_i!r}")
+    phi_free = brentq(material.mu_free, 1e-6, 1.0 - 1e-12, xtol=1e-15)
+    return brentq(lambda p: material.mu_free(p) - mu_i, phi_free, 1.0 - 1e-12, xtol=1e-16, rtol=4.5e-16)
+
+
 class GelModel(ShellModel):
     """Coupled chemo-mechanical Kirchhoff-Love gel shell (F3-F8)."""
 
     block = 4
 
     def __init__(self, surface, material, thickness, phi0=0.999, mu0=0.0, t_d=300.0, n_thickness=5,
-                 backend=None, device=None, ngauss=None, threads=None):
+                 backend=None, device=None, ngauss=None, threads=None, mu_i=None):
+        """`mu_i` [N mm/mol], when given, fixes the initial (nearly dry) state instead of `phi0`:
+        phi0 is then the root of mu_loc(phi0) = mu_i of the flat stress-free state (F3, F8, F10:
+        the dry-state chemical potential as a design variable)."""
         if not isinstance(material, Gel):
             raise ValueError("material must be a gelkernels.materials.Gel")
+        if mu_i is not None:
+            phi0 = phi0_from_mu_i(material, mu_i)
         if not (0.0 < phi0 < 1.0):
             raise ValueError(f"phi0 must lie in (0, 1), got {phi0!r}")
         if not (math.isfinite(t_d) and t_d > 0):
@@ -31,7 +49,7 @@ class GelModel(ShellModel):
         if not math.isfinite(mu0):
             raise ValueError(f"mu0 must be finite [N mm/mol], got {mu0!r}")
         self.phi0, self.mu0, self.t_d = float(phi0), float(mu0), float(t_d)
-        self.mu_i = material.mu_free(self.phi0)
+        self.mu_i = material.mu_free(self.phi0) if mu_i is None else float(mu_i)
         self.dt = 1.0
         section = Section(thickness, n_thickness, lambda0=self.phi0 ** (-1.0 / 3.0), phi=self.phi0)
         super().__init__(surface, material, section, backend, device, ngauss, threads)

@@ -1,0 +1,147 @@
+"""Batches of forward solves (FORMULATION F10: the n+1 solves of one finite-difference gradient
+are ONE batch; parameter sweeps use the same API).
+
+`run_batch(problem, members, executor)` evaluates `problem.evaluate(values)` for each member
+(a {path: value} dict) and returns the observations in input order together with the members
+that failed.  A failure (an exception in the forward solve, a solve that gives up, a worker
+process that dies) is reported with the member's index and values; it never becomes a number.
+
+How a batch runs (`executor`):
+  None | "serial"          in this process, one member after the other;
+  "process"                a process pool of this module (spawned workers, reused across
+                           batches: each worker initialises its backend once and keeps the
+                           compiled kernels; `max_workers` defaults to the CPU count);
+  a concurrent.futures.Executor   any executor (ProcessPoolExecutor, mpi4py.futures.MPIPoolExecutor);
+  a dask.distributed Client       through Client.get_executor();
+  a registered runner name        `register_runner(name, fn)` plugs in other ways to run a
+                           batch, e.g. a stacked (block-diagonal, GPU) runner: fn(problem,
+                           members) -> list of Outcome.
+With backend threads = 1 (the ForwardProblem default) a member's result does not depend on
+where it ran: serial, process pool and dask give bitwise-identical observations.
+"""
+import atexit
+import multiprocessing
+import os
+import traceback
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+
+@dataclass
+class MemberFailure:
+    """A batch member that produced no observation: its index, values, the kind of failure
+    ('solve' for an exception in the forward solve, 'worker' for a dead or lost worker) and the
+    message (with the worker's traceback when there is one)."""
+
+    index: int
+    values: dict
+    kind: str
+    message: str
+    traceback: str = ""
+
+    def __str__(self):
+        return f"member {self.index} {self.values}: {self.kind} failure: {self.message}"
+
+
+@dataclass
+class BatchResult:
+    """Observations in input order (None where the member failed) and the failures."""
+
+    observations: list
+    failures: list = field(default_factory=list)
+
+    @property
+    def ok(self):
+        return not self.failures
+
+
+def evaluate_member(problem, values):
+    """Run one member; ('ok', Observation) or ('error', type name, message, traceback).  Runs
+    in workers, so exceptions are returned, not raised (they may not unpickle in the parent)."""
+    try:
+        return ("ok", problem.evaluate(values))
+    except Exception as exc:      # noqa: BLE001 - every failure is reported with its member
+        return ("error", type(exc).__name__, str(exc), traceback.format_exc())
+
+
+def _serial(problem, members):
+    return [evaluate_member(problem, v) for v in members]
+
+
+_RUNNERS = {"serial": _serial}
+_POOL = {}
+
+
+def register_runner(name, fn):
+    """Register a batch runner fn(problem, members) -> list of outcomes as evaluate_member
+    returns them (e.g. a stacked GPU runner); `run_batch(..., executor=name)` then uses it."""
+    _RUNNERS[name] = fn
+
+
+def process_pool(max_workers=None):
+    """The module's process pool (spawn start method), created on first use and reused; a
+    broken pool (a worker died) is replaced by a fresh one on the next call."""
+    n = max_workers or os.cpu_count() or 1
+    pool = _POOL.get(n)
+    if pool is None or getattr(pool, "_broken", False):
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        _POOL[n] = pool
+    return pool
+
+
+@atexit.register
+def shutdown_pools():
+    """Shut the module's process pools down (registered at exit)."""
+    for pool in _POOL.values():
+        pool.shutdown(wait=True, cancel_futures=True)
+    _POOL.clear()
+
+
+def _as_executor(executor, max_workers):
+    if executor == "process":
+        return process_pool(max_workers)
+    if isinstance(executor, Executor):
+        return executor
+    if hasattr(executor, "get_executor") and type(executor).__module__.startswith("distributed"):
+        return executor.get_executor(pure=False)
+    raise ValueError(f"executor must be None, 'serial', 'process', a registered runner "
+                     f"{sorted(_RUNNERS)}, a concurrent.futures.Executor or a dask Client; got {executor!r}")
+
+
+def run_batch(problem, members, executor=None, max_workers=None):
+    """Evaluate the forward problem for each member {path: value}; see the module docstring.
+
+    Returns a BatchResult with the observations in input order."""
+    members = [dict(m) for m in members]
+    if executor is None or (isinstance(executor, str) and executor in _RUNNERS):
+        outcomes = _RUNNERS[executor or "serial"](problem, members)
+    else:
+        ex = _as_executor(executor, max_workers)
+        futures = [ex.submit(evaluate_member, problem, m) for m in members]
+        outcomes = []
+        for f in futures:
+            try:
+                outcomes.append(f.result())
+            except Exception as exc:  # noqa: BLE001 - BrokenProcessPool, KilledWorker, ...
+                outcomes.append(("worker", type(exc).__name__, str(exc) or type(exc).__name__, ""))
+    obs, failures = [], []
+    for i, (m, out) in enumerate(zip(members, outcomes)):
+        if out[0] == "ok":
+            obs.append(out[1])
+        else:
+            obs.append(None)
+            kind = "worker" if out[0] == "worker" else "solve"
+            failures.append(MemberFailure(i, m, kind, f"{out[1]}: {out[2]}", out[3]))
+    return BatchResult(obs, failures)
+
+
+def sweep(problem, grid, executor=None, max_workers=None):
+    """Parameter sweep (the `gelshell sweep` use of the batch API): `grid` maps paths to lists
+    of values; every combination is one member.  Returns (members, BatchResult)."""
+    import itertools
+
+    paths = list(grid)
+    members = [dict(zip(paths, combo)) for combo in itertools.product(*(list(grid[p]) for p in paths))]
+    return members, run_batch(problem, members, executor, max_workers)
