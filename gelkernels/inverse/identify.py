@@ -19,10 +19,10 @@ the gradient, the observation Jacobian, the MMA state and the next iterate; `res
 continues after the last finished iteration and gives the iterates an uninterrupted run gives.
 
 At the final iterate the report gives, per design variable, the normalised sensitivity
-|du/ds_i| |s_i| / |u| of each measured field and the standard deviation implied by the noise
-model, sigma = sqrt(diag((J_w^T J_w)^-1)) with J_w the Jacobian of the noise-normalised
-misfit (components divided by their noise standard deviation 0.01 a |value| / sqrt(3)): the
-Gauss-Newton (Fisher) covariance of a least-squares fit to data with that noise (docs/inverse.md).
+|du/ds_i| |s_i| / |u| of each measured field and the standard deviations implied by the noise
+model (components' noise std 0.01 a |value| / sqrt(3)) through the Gauss-Newton linearisation:
+that of the Eq. 104 estimator itself and the Fisher bound from the Gauss-Newton Hessian of the
+noise-normalised misfit (`identifiability`, docs/inverse.md).
 """
 import json
 import math
@@ -304,11 +304,31 @@ class _ResultsFile:
         self.f.close()
 
 
+def _inv(F):
+    """Inverse of a symmetric positive-definite matrix, inf where it is singular."""
+    n = F.shape[0]
+    if not np.all(np.isfinite(F)) or np.linalg.cond(F) > 1e14:
+        return np.full((n, n), np.inf)
+    return np.linalg.inv(F)
+
+
+def _inv_sandwich(H, N):
+    Hi = _inv(H)
+    return Hi if not np.all(np.isfinite(Hi)) else Hi @ N @ Hi
+
+
 def identifiability(design, objective, s, J):
     """Per design variable: normalised sensitivities |dy/ds_i| |s_i| / |y| of each measured
-    field y (and of the normalised vector of Eq. 104) and sigma_i, the standard deviation
-    implied by the noise model from the Gauss-Newton Hessian of the noise-normalised misfit
-    (module docstring); returns (report {path: {...}}, correlation matrix)."""
+    field y (and of the normalised vector of Eq. 104) and the standard deviations implied by the
+    noise model, from the Gauss-Newton linearisation at s (J: d model / ds):
+      sigma         of the Eq. 104 estimator at beta = 0 (what the data alone determine):
+                    H^-1 A^T S A H^-1, A = W J (W = 1/max|meas|), H = A^T A, S = diag(W sigma_k)^2;
+      sigma_reg     the same with H + 2 beta / scale^2 (variance only; beta adds a bias towards
+                    the prior);
+      sigma_fisher  sqrt(diag((J_w^T J_w)^-1)), J_w = J / sigma_k: the Gauss-Newton Hessian of
+                    the noise-normalised misfit, the least variance any fit of these data reaches.
+    sigma_k: the measurements' noise std per component.  Returns (report {path: {...}},
+    correlation matrix of sigma)."""
     meas = objective.meas
     rep = {p: {} for p in design.paths}
     off = 0
@@ -327,25 +347,26 @@ def identifiability(design, objective, s, J):
         rep[p]["sensitivity"] = float(np.linalg.norm(J[:, i] * w) * abs(s[i]) / np.linalg.norm(yw))
     sig = np.concatenate(sig_parts)
     n = design.n
+    JW = J * w[:, None]
+    reg = 2.0 * objective.beta * np.diag(1.0 / design.scale ** 2)
+
     if meas.noise_halfwidth == 0:
-        cov = np.zeros((n, n))
+        covs = {k: np.zeros((n, n)) for k in ("sigma", "sigma_reg", "sigma_fisher")}
     else:
+        N = JW.T @ (JW * ((sig * w) ** 2)[:, None])          # A^T S A with A = W J, S = diag((sigma w)^2)
         keep = sig > 0
-        Jw = J[keep] / sig[keep, None]
-        F = Jw.T @ Jw
-        try:
-            cov = np.linalg.inv(F)
-            if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0) or np.linalg.cond(F) > 1e14:
-                raise np.linalg.LinAlgError
-        except np.linalg.LinAlgError:
-            cov = np.full((n, n), np.inf)
-    sd = np.sqrt(np.diag(cov))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(sd, sd) if np.all(np.isfinite(sd)) and np.all(sd > 0) else np.full((n, n), np.nan)
+        Jf = J[keep] / sig[keep, None]
+        covs = {"sigma": _inv_sandwich(JW.T @ JW, N), "sigma_reg": _inv_sandwich(JW.T @ JW + reg, N),
+                "sigma_fisher": _inv(Jf.T @ Jf)}
     for i, p in enumerate(design.paths):
         rep[p]["value"] = float(s[i])
-        rep[p]["sigma"] = float(sd[i])
-        rep[p]["sigma_rel"] = float(sd[i] / abs(s[i])) if s[i] != 0 else float("inf")
+        for k, cov in covs.items():
+            rep[p][k] = float(np.sqrt(cov[i, i])) if np.isfinite(cov[i, i]) and cov[i, i] >= 0 else float("inf")
+        rep[p]["sigma_rel"] = rep[p]["sigma"] / abs(s[i]) if s[i] != 0 else float("inf")
+    cov = covs["sigma"]
+    sd = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd) if np.all(np.isfinite(sd)) and np.all(sd > 0) else np.full((n, n), np.nan)
     return rep, corr
 
 
@@ -361,8 +382,10 @@ def invert(problem, design, measurements, beta=0.0, fields=None, start=None, fd=
     fd: 'forward' or 'central'; fd_step: relative step (0.01); tol: stopping rule; max_iter:
     iteration cap; executor, max_workers: how a batch runs (batch.run_batch); results: HDF5
     path of the per-iteration records; resume: continue the run recorded there; mma: MMA
-    options; gn_curvature: give MMA the Gauss-Newton diagonal of L as curvature (MMA.step;
-    False: the plain 1987 approximations, which converge only geometrically, at the rate
+    options; gn_curvature: give MMA the Gershgorin row sums sum_k |H_jk| of the Gauss-Newton
+    Hessian H of L as curvature (MMA.step): the separable approximation then majorises the
+    quadratic model, so coupled variables do not make it overshoot (False: the plain 1987
+    approximations, which converge only geometrically, at the rate
     asydecr per oscillation, on least-squares problems); target: known true values {path: value} (synthetic data) to record parameter
     errors in the history; log: callable for progress lines.  Returns InverseResult."""
     t0 = time.perf_counter()
@@ -396,13 +419,14 @@ def invert(problem, design, measurements, beta=0.0, fields=None, start=None, fd=
             history.append(_public(rec, design, target))
         if history:
             last = rf.records()[-1]
-            if last["stop"] and last["stop_reason"] == "converged":
+            ev.n_forward = int(last["n_forward"])
+            if last["stop"] and (last["stop_reason"] == "converged" or len(history) >= max_iter):
                 J, r = last["jacobian"], last["residual"]
                 rf.close()
-                return _finish(design, obj, history, last, J, True, "converged", ev, t0, beta, None)
+                return _finish(design, obj, history, last, J, last["stop_reason"] == "converged",
+                               last["stop_reason"], ev, t0, beta, None)
             state = MMAState.from_dict(last["mma"])
             s_prev, s, k = last["s"], last["s_next"], len(history)
-            ev.n_forward = int(last["n_forward"])
             say(f"resuming after iteration {k - 1} from {rf.path}")
     try:
         L0 = history[0]["L"] if history else None
@@ -441,7 +465,8 @@ def invert(problem, design, measurements, beta=0.0, fields=None, start=None, fd=
                 curv = None
                 if gn_curvature:
                     JW = (J * W[:, None]) * design.scale[None, :]
-                    curv = np.sum(JW * JW, axis=0) + 2.0 * obj.beta
+                    H = JW.T @ JW + 2.0 * obj.beta * np.eye(design.n)
+                    curv = np.sum(np.abs(H), axis=1)
                 g_new, state = opt.step(design.gamma(s), L, grad, state, curvature=curv)
                 s_next = g_new * design.scale
             rec = {"iteration": k, "s": s.copy(), "s_next": s_next, "grad": grad, "jacobian": J,

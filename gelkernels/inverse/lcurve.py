@@ -8,7 +8,9 @@ First criterion: the point of maximum (positive, convex) curvature
 kappa = y'' / (1 + y'^2)^(3/2) of y = log10 |r| over x = log10 beta, by second-order finite
 differences on the (possibly non-uniform) points.  Second criterion, as a check: the Kneedle
 algorithm (kneed.KneeLocator, convex, increasing) on the same points.  Both are reported; the
-first is chosen, and a disagreement by more than one point is flagged.
+first is chosen, and a disagreement by more than one point is flagged.  Kneedle assumes a
+single convex branch, so it sees the points up to the steepest rise only (the sigmoid's
+inflection; beyond it lies the concave shoulder of the over-regularised end).
 """
 from dataclasses import dataclass, field
 
@@ -67,8 +69,14 @@ def choose_knee(betas, residuals):
     k = curvature(x, y)
     kk = np.where(np.isfinite(k), k, -np.inf)
     chosen = int(np.argmax(kk))
-    kl = KneeLocator(x, y, curve="convex", direction="increasing")
-    kn = None if kl.knee is None else int(np.argmin(np.abs(x - kl.knee)))
+    # Kneedle assumes one convex branch: use the points up to the steepest rise (the
+    # inflection between the convex corner and the concave shoulder of the over-regularised end)
+    slope = np.diff(y) / np.diff(x)
+    top = int(np.argmax(slope)) + 1
+    kn = None
+    if top >= 2:
+        kl = KneeLocator(x[:top + 1], y[:top + 1], curve="convex", direction="increasing")
+        kn = None if kl.knee is None else int(np.argmin(np.abs(x - kl.knee)))
     return chosen, kn, k
 
 
