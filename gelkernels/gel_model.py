@@ -25,7 +25,7 @@ def phi0_from_mu_i(material, mu_i):
     if not (isinstance(mu_i, (int, float)) and math.isfinite(mu_i) and lo_mu < mu_i < 0.0):
         raise ValueError(f"mu_i must lie in ({lo_mu:.6g}, 0) N mm/mol (phi0 in (phi_free, 1)), got {mu_i!r}")
     phi_free = brentq(material.mu_free, 1e-6, 1.0 - 1e-12, xtol=1e-15)
-    return brentq(lambda p: material.mu_free(p) - mu_i, phi_free, 1.0 - 1e-12, xtol=1e-16, rtol=4.5e-16)
+    return brentq(lambda p: material.mu_free(p) - mu_i, phi_free, 1.0 - 1e-12, xtol=1e-16, rtol=1e-15)
 
 
 class GelModel(ShellModel):

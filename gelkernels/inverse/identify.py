@@ -84,10 +84,16 @@ class InverseResult:
 
 
 class Objective:
-    """Eq. 104 for given measurements, fields and Tikhonov weight beta (F10)."""
+    """Eq. 104 for given measurements, fields and Tikhonov weight beta (F10); `components`: the
+    measured displacement components ('xyz' or a subset, e.g. 'xy' for a sheet that stays flat,
+    whose out-of-plane displacement is a symmetry-breaking round-off mode, not data)."""
 
-    def __init__(self, design, measurements, beta=0.0, fields=None):
+    def __init__(self, design, measurements, beta=0.0, fields=None, components="xyz"):
         self.design, self.meas = design, measurements
+        if not components or any(c not in "xyz" for c in components) or len(set(components)) != len(components):
+            raise ValueError(f"components must be distinct letters from 'xyz', got {components!r}")
+        self.comps = ["xyz".index(c) for c in components]
+        self.components = components
         self.fields = tuple(fields or measurements.fields())
         for f in self.fields:
             if f not in measurements.fields():
@@ -97,28 +103,42 @@ class Objective:
         self.beta = float(beta)
         self.scale = {}
         for f in self.fields:
-            m = float(np.max(np.abs(measurements.field(f))))
+            m = float(np.max(np.abs(self.measured(f))))
             if m == 0.0:
                 raise ValueError(f"measured {f} is zero everywhere; it cannot normalise the misfit")
             self.scale[f] = m
         self.gamma0 = design.gamma(design.prior)
 
+    def _pick(self, f, u, mu):
+        return (u[..., self.comps] if f == "u" else mu).reshape(-1)
+
+    def measured(self, f):
+        """Measured values of field f (the used displacement components only), flattened."""
+        return self._pick(f, self.meas.u, self.meas.mu)
+
+    def noise_std(self, f):
+        """Noise standard deviation per used component (Measurements.noise_std)."""
+        sd = self.meas.noise_std(f)
+        if f == "u":
+            sd = sd.reshape(self.meas.u.shape)[..., self.comps].reshape(-1)
+        return sd
+
     def model_vector(self, obs):
         """Raw model values of the measured fields, concatenated."""
         parts = []
         for f in self.fields:
-            v = obs.field(f)
-            if v.shape != self.meas.field(f).shape:
-                raise ValueError(f"observation of {f} has {v.size} values, measurements {self.meas.field(f).size}")
+            v = self._pick(f, obs.u, obs.mu)
+            if v.shape != self.measured(f).shape:
+                raise ValueError(f"observation of {f} has {v.size} values, measurements {self.measured(f).size}")
             parts.append(v)
         return np.concatenate(parts)
 
     def weights(self):
         """1 / max|measured| per component of the concatenated vector."""
-        return np.concatenate([np.full(self.meas.field(f).size, 1.0 / self.scale[f]) for f in self.fields])
+        return np.concatenate([np.full(self.measured(f).size, 1.0 / self.scale[f]) for f in self.fields])
 
     def measured_vector(self):
-        return np.concatenate([self.meas.field(f) for f in self.fields])
+        return np.concatenate([self.measured(f) for f in self.fields])
 
     def residual(self, obs):
         """Normalised residual r = (meas - model) / max|meas|."""
@@ -137,8 +157,8 @@ class Objective:
 
     def l2_errors(self, obs):
         """|meas - model| / |meas| per field (the paper's L2 error norm)."""
-        return {f: float(np.linalg.norm(self.meas.field(f) - obs.field(f)) / np.linalg.norm(self.meas.field(f)))
-                for f in self.fields}
+        return {f: float(np.linalg.norm(self.measured(f) - self._pick(f, obs.u, obs.mu))
+                         / np.linalg.norm(self.measured(f))) for f in self.fields}
 
 
 def _steps(design, s, fd_step):
@@ -235,7 +255,7 @@ def _config(problem, design, obj, fd, fd_step, tol, mma_kw, gn_curvature):
     h = np.concatenate([meas.times, meas.u.reshape(-1)] + ([meas.mu.reshape(-1)] if meas.mu is not None else []))
     return json.dumps({"problem": problem.key(), "design": design.spec(), "beta": obj.beta,
                        "gn_curvature": gn_curvature,
-                       "fields": list(obj.fields), "fd": fd, "fd_step": fd_step, "tol": tol,
+                       "fields": list(obj.fields), "components": obj.components, "fd": fd, "fd_step": fd_step, "tol": tol,
                        "mma": mma_kw, "measurements_sum": float(np.sum(np.abs(h))),
                        "measurements_first": float(h[0]), "n_measured": int(h.size)}, sort_keys=True)
 
@@ -335,12 +355,12 @@ def identifiability(design, objective, s, J):
     sig_parts = []
     w = objective.weights()
     for f in objective.fields:
-        y = meas.field(f)
+        y = objective.measured(f)
         n = y.size
         Jf = J[off:off + n]
         for i, p in enumerate(design.paths):
             rep[p][f"sensitivity_{f}"] = float(np.linalg.norm(Jf[:, i]) * abs(s[i]) / np.linalg.norm(y))
-        sig_parts.append(meas.noise_std(f))
+        sig_parts.append(objective.noise_std(f))
         off += n
     yw = objective.measured_vector() * w
     for i, p in enumerate(design.paths):
@@ -370,14 +390,15 @@ def identifiability(design, objective, s, J):
     return rep, corr
 
 
-def invert(problem, design, measurements, beta=0.0, fields=None, start=None, fd="forward", fd_step=0.01,
+def invert(problem, design, measurements, beta=0.0, fields=None, components="xyz", start=None, fd="forward", fd_step=0.01,
            tol=1e-3, max_iter=30, executor=None, max_workers=None, results=None, resume=False,
            mma=None, gn_curvature=True, target=None, log=None):
     """Identify the design variables from measurements (F10; module docstring).
 
     problem: ForwardProblem (or any object with evaluate/path_range/key/with_sample); design:
     DesignSpace or list of DesignVariable; measurements: Measurements; beta: Tikhonov weight;
-    fields: measured fields used (default all present); start: initial design vector (default
+    fields: measured fields used (default all present); components: measured displacement
+    components (Objective); start: initial design vector (default
     the variables' starts; the prior stays the variables' prior: warm starts of an L-curve);
     fd: 'forward' or 'central'; fd_step: relative step (0.01); tol: stopping rule; max_iter:
     iteration cap; executor, max_workers: how a batch runs (batch.run_batch); results: HDF5
@@ -404,7 +425,7 @@ def invert(problem, design, measurements, beta=0.0, fields=None, start=None, fd=
     if tuple(problem.output_times) != tuple(float(t) for t in measurements.times):
         raise ValueError(f"measurement times {list(measurements.times)} differ from the problem's output "
                          f"times {list(problem.output_times)}")
-    obj = Objective(design, measurements, beta, fields)
+    obj = Objective(design, measurements, beta, fields, components)
     s = design.start.copy() if start is None else np.clip(np.asarray(start, dtype=float), design.lower, design.upper)
     if s.shape != (design.n,):
         raise ValueError(f"start must have {design.n} values, got {s.shape}")

@@ -80,16 +80,20 @@ def choose_knee(betas, residuals):
     return chosen, kn, k
 
 
-def lcurve(problem, design, measurements, betas, figure=None, log=None, **invert_kw):
+def lcurve(problem, design, measurements, betas, figure=None, log=None, results=None, **invert_kw):
     """Solve the inverse for each beta (ascending, warm starts), choose the knee (module
-    docstring), save the plot to `figure` (PNG path) when given.  invert_kw go to `invert`."""
+    docstring), save the plot to `figure` (PNG path) when given.  `results`: HDF5 path; each
+    beta's run is recorded in <stem>_beta<k>.h5 (with resume=True a restarted L-curve skips the
+    finished betas and continues the unfinished one).  invert_kw go to `invert`."""
     betas = np.sort(np.asarray(betas, dtype=float))
     if np.any(betas <= 0) or not np.all(np.isfinite(betas)):
         raise ValueError("L-curve betas must be finite and > 0 (log axes)")
     results, start = [], None
     say = log or (lambda m: None)
-    for b in betas:
-        r = invert(problem, design, measurements, beta=float(b), start=start, log=log, **invert_kw)
+    for i, b in enumerate(betas):
+        path = None if results is None else f"{results[:-3] if results.endswith('.h5') else results}_beta{i}.h5"
+        r = invert(problem, design, measurements, beta=float(b), start=start, log=log, results=path,
+                   **invert_kw)
         say(f"beta = {b:.3g}: |r| = {r.misfit_norm:.6e}, |gamma - gamma0| = {r.reg_norm:.3e}, "
             f"{r.iterations} iterations, {r.values}")
         results.append(r)

@@ -241,7 +241,8 @@ class ForwardProblem:
     finite differences (the adaptive rule of solve_transient would switch step sequences
     between neighbouring parameter values); sample: None for all control points, ("cp",
     indices) or ("uv", ((u, v), ...)) for sampled surface points; backend: spec such as
-    'warp:cpu'; threads: CPU threads of the backend (1 gives bitwise-reproducible batches)."""
+    'warp:cpu' (time_grid: the planned step ends); threads: CPU threads of the backend (1 gives bitwise-reproducible batches);
+    newton_rtol: relative residual tolerance of each Newton solve."""
 
     builder: str
     output_times: tuple = (3600.0,)
@@ -253,6 +254,7 @@ class ForwardProblem:
     dt_max: float = 600.0
     grow: float = 1.5
     sample: tuple = None
+    newton_rtol: float = 1e-9
 
     def __post_init__(self):
         object.__setattr__(self, "options", _freeze(self.options))
@@ -268,6 +270,19 @@ class ForwardProblem:
         builder = get_builder(self.builder)
         for path, _ in self.fixed:
             builder.path_range(path)
+
+    def time_grid(self):
+        """The planned step ends: dt0 growing by `grow` per step up to dt_max, with the
+        measurement times inserted.  They are passed to solve_transient as output times, so a
+        step that must be cut back is subdivided and the run rejoins the same grid: neighbouring
+        parameter values share one time discretisation except inside a cut-back interval."""
+        t, dt, grid = 0.0, self.dt0, []
+        end = self.output_times[-1]
+        while t < end * (1 - 1e-12):
+            t = min(t + dt, end)
+            grid.append(t)
+            dt = min(dt * self.grow, self.dt_max)
+        return sorted(set(grid) | set(self.output_times))
 
     def key(self):
         """Hashable identity of the problem (for caches and results files)."""
@@ -290,15 +305,21 @@ class ForwardProblem:
     def evaluate(self, values):
         """Forward solve at design values `values` ({path: value}); Observation at the output
         times, or ForwardSolveError naming the values when the solve gives up."""
+        from solvers.newton import NewtonOptions
         from solvers.transient import solve_transient
 
         t0 = time.perf_counter()
         m = self.build(values)
-        res = solve_transient(m, self.output_times[-1], output_times=list(self.output_times),
-                              dt0=self.dt0, dt_max=self.dt_max, grow=self.grow,
-                              easy_iterations=10 ** 9)
+        grid = self.time_grid()
+        res = solve_transient(m, grid[-1], output_times=grid, dt0=self.dt0, dt_max=self.dt_max,
+                              grow=self.grow, easy_iterations=10 ** 9,
+                              newton=NewtonOptions(rtol=self.newton_rtol))
         if not res.completed:
             raise ForwardSolveError(f"forward solve at {dict(values)} did not finish: {res.message}")
+        at = {round(t, 6): k for k, t in enumerate(res.times)}
+        keep = [at[round(t, 6)] for t in self.output_times]
+        res.states = [res.states[k] for k in keep]
+        res.times = [res.times[k] for k in keep]
         states = np.stack(res.states)                      # (n_t, n_cp, 4)
         u = states[:, :, :3] - m.disc.X[None]
         mu = states[:, :, 3]
