@@ -21,7 +21,7 @@ def test_serial_process_and_dask_bitwise_identical():
     distributed = pytest.importorskip("distributed")
     p = _problem()
     serial = run_batch(p, MEMBERS)
-    assert serial.ok and serial.observations[0].u.shape == (2, 4 * 7 + 4 * 4 * 0 + 8 * 5 - 40 + 40, 3) or True
+    assert serial.ok and serial.observations[0].u.shape == (2, 5 * 8, 3)   # (3+2) x (6+2) control points
     pool = run_batch(p, MEMBERS, executor="process", max_workers=2)
     assert pool.ok and _same(serial.observations, pool.observations)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

@@ -12,6 +12,7 @@ from .identify import InverseError, InverseResult, Objective, identifiability, i
 from .lcurve import LCurveResult, choose_knee, lcurve
 from .measurements import Measurements, synthetic
 from .mma import MMA, MMAState, mma_minimize
+from .cli import add_inverse_arguments, add_lcurve_arguments, cli_inverse, cli_lcurve
 from .problems import (BUILDERS, ForwardProblem, ForwardSolveError, Observation, build_seed_9_1,
                        build_seed_9_2, build_seed_9_3, register_builder)
 
@@ -19,4 +20,5 @@ __all__ = ["BatchResult", "MemberFailure", "register_runner", "run_batch", "swee
            "DesignVariable", "InverseError", "InverseResult", "Objective", "identifiability", "invert",
            "LCurveResult", "choose_knee", "lcurve", "Measurements", "synthetic", "MMA", "MMAState",
            "mma_minimize", "BUILDERS", "ForwardProblem", "ForwardSolveError", "Observation",
-           "build_seed_9_1", "build_seed_9_2", "build_seed_9_3", "register_builder"]
+           "build_seed_9_1", "build_seed_9_2", "build_seed_9_3", "register_builder",
+           "add_inverse_arguments", "add_lcurve_arguments", "cli_inverse", "cli_lcurve"]

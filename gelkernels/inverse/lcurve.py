@@ -88,7 +88,7 @@ def lcurve(problem, design, measurements, betas, figure=None, log=None, results=
     betas = np.sort(np.asarray(betas, dtype=float))
     if np.any(betas <= 0) or not np.all(np.isfinite(betas)):
         raise ValueError("L-curve betas must be finite and > 0 (log axes)")
-    results, start = [], None
+    runs, start = [], None
     say = log or (lambda m: None)
     for i, b in enumerate(betas):
         path = None if results is None else f"{results[:-3] if results.endswith('.h5') else results}_beta{i}.h5"
@@ -96,15 +96,15 @@ def lcurve(problem, design, measurements, betas, figure=None, log=None, results=
                    **invert_kw)
         say(f"beta = {b:.3g}: |r| = {r.misfit_norm:.6e}, |gamma - gamma0| = {r.reg_norm:.3e}, "
             f"{r.iterations} iterations, {r.values}")
-        results.append(r)
+        runs.append(r)
         start = r.s
-    res = np.array([r.misfit_norm for r in results])
-    regs = np.array([r.reg_norm for r in results])
+    res = np.array([r.misfit_norm for r in runs])
+    regs = np.array([r.reg_norm for r in runs])
     chosen, kn, k = choose_knee(betas, res)
     agree = kn is not None and abs(kn - chosen) <= 1
     notes = [] if agree else [f"Kneedle picks index {kn} (beta = {betas[kn] if kn is not None else None}), "
                               f"maximum curvature index {chosen}: check the plot"]
-    out = LCurveResult(betas, res, regs, results, chosen, kn, agree, k, figure, notes)
+    out = LCurveResult(betas, res, regs, runs, chosen, kn, agree, k, figure, notes)
     if figure:
         plot_lcurve(out, figure)
     return out

@@ -1,0 +1,158 @@
+"""Command-line front of the inverse analysis (FORMULATION F10).
+
+`gelshell inverse` / `gelshell lcurve` (the scenario CLI) call `cli_inverse(args)` /
+`cli_lcurve(args)` with an argparse namespace built by `add_inverse_arguments(parser)` /
+`add_lcurve_arguments(parser)`; `python -m gelkernels.inverse {inverse,lcurve} ...` runs them
+stand-alone.  Values are in the internal units (F1: mm, N, s, mol; chemical potential in
+N mm/mol, 1 J/mol = 1e3).
+
+    python -m gelkernels.inverse inverse --problem seed_9_1 --option n1=5 --option n2=10 \\
+        --times 1 --var model.mu0=-2.2e5:-4e5:-1e5 --synthetic model.mu0=-2e5 --noise 0.5 \\
+        --results out/inv.h5 --out out/inv.json
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def _kv(text):
+    k, sep, v = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return k, json.loads(v)
+    except json.JSONDecodeError:
+        return k, v
+
+
+def _var(text):
+    from .design import DesignVariable
+
+    path, sep, rest = text.partition("=")
+    parts = rest.split(":")
+    if not sep or len(parts) not in (3, 4, 5):
+        raise argparse.ArgumentTypeError(f"--var expects PATH=START:LOWER:UPPER[:SCALE[:PRIOR]], got {text!r}")
+    nums = [float(x) for x in parts]
+    kw = dict(zip(("start", "lower", "upper", "scale", "prior"), nums))
+    return DesignVariable(path, **kw)
+
+
+def _common(p):
+    p.add_argument("--problem", required=True, help="registered builder (seed_9_1, seed_9_2, seed_9_3) or module:function")
+    p.add_argument("--option", type=_kv, action="append", default=[], help="builder option KEY=VALUE")
+    p.add_argument("--fixed", type=_kv, action="append", default=[], help="fixed design-path value PATH=VALUE")
+    p.add_argument("--times", type=float, nargs="+", default=[1.0], help="measurement times [h]")
+    p.add_argument("--var", type=_var, action="append", required=True,
+                   help="design variable PATH=START:LOWER:UPPER[:SCALE[:PRIOR]]")
+    p.add_argument("--measurements", help="CSV or HDF5 file of measured data (Measurements.from_csv/from_hdf5)")
+    p.add_argument("--synthetic", type=_kv, action="append", default=[],
+                   help="true value PATH=VALUE for experiment-like data (instead of --measurements)")
+    p.add_argument("--noise", type=float, default=0.5, help="noise half-width a of eta ~ U[-a, a] [percent]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fields", default="u,mu")
+    p.add_argument("--components", default="xyz")
+    p.add_argument("--fd", choices=["forward", "central"], default="forward")
+    p.add_argument("--fd-step", type=float, default=0.01)
+    p.add_argument("--tol", type=float, default=1e-3)
+    p.add_argument("--max-iter", type=int, default=30)
+    p.add_argument("--executor", default="serial", help="serial | process | a registered runner")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--backend", default="warp:cpu")
+    p.add_argument("--dt0", type=float, default=5.0)
+    p.add_argument("--grow", type=float, default=1.5)
+    p.add_argument("--dt-max", type=float, default=600.0)
+    p.add_argument("--results", help="HDF5 file of the per-iteration records")
+    p.add_argument("--resume", action="store_true", help="continue the run recorded in --results")
+    p.add_argument("--out", help="JSON summary")
+
+
+def add_inverse_arguments(parser):
+    """Arguments of `inverse` (one inverse run at a given beta)."""
+    _common(parser)
+    parser.add_argument("--beta", type=float, default=0.0)
+    return parser
+
+
+def add_lcurve_arguments(parser):
+    """Arguments of `lcurve` (the residual L-curve over --betas, knee chosen automatically)."""
+    _common(parser)
+    parser.add_argument("--betas", type=float, nargs="+", default=list(np.logspace(-5, 1, 7)))
+    parser.add_argument("--figure", help="PNG of the L-curve")
+    return parser
+
+
+def _setup(args):
+    from .measurements import Measurements, synthetic
+    from .problems import ForwardProblem
+
+    if bool(args.measurements) == bool(args.synthetic):
+        raise SystemExit("give either --measurements FILE or --synthetic PATH=VALUE (not both)")
+    problem = ForwardProblem(args.problem, output_times=tuple(3600.0 * t for t in args.times),
+                             options=dict(args.option), fixed=dict(args.fixed), backend=args.backend,
+                             dt0=args.dt0, grow=args.grow, dt_max=args.dt_max)
+    fields = tuple(f for f in args.fields.split(",") if f)
+    if args.measurements:
+        path = args.measurements
+        meas = (Measurements.from_hdf5(path, args.noise) if path.endswith((".h5", ".hdf5"))
+                else Measurements.from_csv(path, args.noise))
+        problem = problem.with_sample(meas.sample)
+    else:
+        meas = synthetic(problem, dict(args.synthetic), args.noise, args.seed, fields)[0]
+    kw = dict(fields=fields, components=args.components, fd=args.fd, fd_step=args.fd_step, tol=args.tol,
+              max_iter=args.max_iter, executor=args.executor, max_workers=args.workers, resume=args.resume,
+              target=dict(args.synthetic) or None, log=print)
+    return problem, meas, kw
+
+
+def _write(path, data):
+    if path:
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "w") as f:
+            json.dump(data, f, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+
+
+def cli_inverse(args):
+    """Run one inverse analysis from parsed arguments; print and write the summary; exit code."""
+    from .identify import invert
+
+    problem, meas, kw = _setup(args)
+    r = invert(problem, args.var, meas, beta=args.beta, results=args.results, **kw)
+    for p, rep in r.identifiability.items():
+        print(f"{p} = {rep['value']:.8g} +- {rep['sigma']:.3g} (1 sigma, noise-implied); sensitivity "
+              f"{rep['sensitivity']:.3g}")
+    print(f"{r.iterations} iterations, {r.stop_reason}, {r.n_forward} forward solves, {r.wall_s:.1f} s")
+    _write(args.out, r.summary())
+    return 0 if r.converged else 1
+
+
+def cli_lcurve(args):
+    """Run the residual L-curve from parsed arguments; report the chosen beta; exit code."""
+    from .lcurve import lcurve
+
+    problem, meas, kw = _setup(args)
+    lc = lcurve(problem, args.var, meas, args.betas, figure=args.figure, results=args.results, **kw)
+    kn = "none" if lc.kneedle is None else f"{lc.betas[lc.kneedle]:.4g}"
+    print(f"chosen beta = {lc.beta:.4g} (maximum curvature); Kneedle: {kn}; "
+          + ("agree" if lc.agree else "; ".join(lc.notes)))
+    print(f"identified at the chosen beta: {lc.result.values}")
+    _write(args.out, {"betas": lc.betas, "residuals": lc.residuals, "reg_norms": lc.reg_norms,
+                      "chosen_beta": lc.beta, "kneedle_index": lc.kneedle, "agree": lc.agree,
+                      "result": lc.result.summary()})
+    return 0
+
+
+def main(argv=None):
+    """python -m gelkernels.inverse {inverse,lcurve} ..."""
+    ap = argparse.ArgumentParser(prog="python -m gelkernels.inverse", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    add_inverse_arguments(sub.add_parser("inverse", help="one inverse run"))
+    add_lcurve_arguments(sub.add_parser("lcurve", help="residual L-curve"))
+    args = ap.parse_args(argv)
+    return cli_inverse(args) if args.cmd == "inverse" else cli_lcurve(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
