@@ -17,7 +17,13 @@ import time
 
 from _common import RESULTS, header
 
-from gelkernels.inverse import DesignVariable, ForwardProblem, invert, run_batch, synthetic
+from gelkernels.inverse import (
+    DesignVariable,
+    ForwardProblem,
+    invert,
+    run_batch,
+    synthetic,
+)
 
 MU0 = -2.0e5
 

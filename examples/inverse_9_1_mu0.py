@@ -13,7 +13,13 @@ import argparse
 import os
 import time
 
-from inverse_common import COMPONENTS, plot_histories, plot_shapes, seed_problem, write_json
+from inverse_common import (
+    COMPONENTS,
+    plot_histories,
+    plot_shapes,
+    seed_problem,
+    write_json,
+)
 
 from gelkernels.inverse import DesignVariable, invert, synthetic
 from gelkernels.units import J_PER_MOL

@@ -21,7 +21,14 @@ import os
 import time
 
 import numpy as np
-from inverse_common import COMPONENTS, PAPER_MU_I, plot_histories, plot_shapes, seed_problem, write_json
+from inverse_common import (
+    COMPONENTS,
+    PAPER_MU_I,
+    plot_histories,
+    plot_shapes,
+    seed_problem,
+    write_json,
+)
 
 from gelkernels.inverse import DesignVariable, lcurve, synthetic
 from gelkernels.inverse.problems import seed_gel

@@ -1,13 +1,22 @@
 """Inverse-analysis core (FORMULATION F10) on cheap analytic problems: MMA against known optima,
 input validation before any solve, batches and failure reports, resumable runs, the
 identifiability report against Monte Carlo, and the L-curve against a poor beta."""
-import math
 
 import numpy as np
 import pytest
 
-from gelkernels.inverse import (DesignVariable, ForwardProblem, InverseError, MMA, MMAState,
-                                Measurements, invert, lcurve, mma_minimize, run_batch)
+from gelkernels.inverse import (
+    MMA,
+    DesignVariable,
+    ForwardProblem,
+    InverseError,
+    Measurements,
+    MMAState,
+    invert,
+    lcurve,
+    mma_minimize,
+    run_batch,
+)
 from gelkernels.inverse.lcurve import choose_knee, curvature
 from tests.inverse_helpers import AnalyticProblem, analytic_measurements
 

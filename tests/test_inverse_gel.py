@@ -7,9 +7,15 @@ import numpy as np
 import pytest
 
 from gelkernels.gel_model import phi0_from_mu_i
-from gelkernels.inverse import DesignVariable, ForwardProblem, invert, run_batch, synthetic
-from gelkernels.inverse.identify import Objective, _Evaluator
+from gelkernels.inverse import (
+    DesignVariable,
+    ForwardProblem,
+    invert,
+    run_batch,
+    synthetic,
+)
 from gelkernels.inverse.design import DesignSpace
+from gelkernels.inverse.identify import Objective, _Evaluator
 from gelkernels.inverse.problems import seed_gel
 from gelkernels.units import J_PER_MOL
 

@@ -7,18 +7,54 @@ pool, on a dask cluster or any concurrent.futures executor; the residual L-curve
 (lcurve.py); resumable per-iteration records and the identifiability report (identify.py).
 """
 from .batch import BatchResult, MemberFailure, register_runner, run_batch, sweep
+from .cli import add_inverse_arguments, add_lcurve_arguments, cli_inverse, cli_lcurve
 from .design import DesignSpace, DesignVariable
 from .identify import InverseError, InverseResult, Objective, identifiability, invert
 from .lcurve import LCurveResult, choose_knee, lcurve
 from .measurements import Measurements, synthetic
 from .mma import MMA, MMAState, mma_minimize
-from .cli import add_inverse_arguments, add_lcurve_arguments, cli_inverse, cli_lcurve
-from .problems import (BUILDERS, ForwardProblem, ForwardSolveError, Observation, build_seed_9_1,
-                       build_seed_9_2, build_seed_9_3, register_builder)
+from .problems import (
+                       BUILDERS,
+                       ForwardProblem,
+                       ForwardSolveError,
+                       Observation,
+                       build_seed_9_1,
+                       build_seed_9_2,
+                       build_seed_9_3,
+                       register_builder,
+)
 
-__all__ = ["BatchResult", "MemberFailure", "register_runner", "run_batch", "sweep", "DesignSpace",
-           "DesignVariable", "InverseError", "InverseResult", "Objective", "identifiability", "invert",
-           "LCurveResult", "choose_knee", "lcurve", "Measurements", "synthetic", "MMA", "MMAState",
-           "mma_minimize", "BUILDERS", "ForwardProblem", "ForwardSolveError", "Observation",
-           "build_seed_9_1", "build_seed_9_2", "build_seed_9_3", "register_builder",
-           "add_inverse_arguments", "add_lcurve_arguments", "cli_inverse", "cli_lcurve"]
+__all__ = [
+                       "BUILDERS",
+                       "MMA",
+                       "BatchResult",
+                       "DesignSpace",
+                       "DesignVariable",
+                       "ForwardProblem",
+                       "ForwardSolveError",
+                       "InverseError",
+                       "InverseResult",
+                       "LCurveResult",
+                       "MMAState",
+                       "Measurements",
+                       "MemberFailure",
+                       "Objective",
+                       "Observation",
+                       "add_inverse_arguments",
+                       "add_lcurve_arguments",
+                       "build_seed_9_1",
+                       "build_seed_9_2",
+                       "build_seed_9_3",
+                       "choose_knee",
+                       "cli_inverse",
+                       "cli_lcurve",
+                       "identifiability",
+                       "invert",
+                       "lcurve",
+                       "mma_minimize",
+                       "register_builder",
+                       "register_runner",
+                       "run_batch",
+                       "sweep",
+                       "synthetic",
+]

@@ -475,9 +475,7 @@ def invert(problem, design, measurements, beta=0.0, fields=None, components="xyz
                 L0 = L
             prevL = history[-1]["L"] if history else None
             stop_reason = ""
-            if L0 == 0.0:
-                stop_reason = "converged"
-            elif prevL is not None and abs(L - prevL) / L0 <= tol:
+            if L0 == 0.0 or (prevL is not None and abs(L - prevL) / L0 <= tol):
                 stop_reason = "converged"
             elif k + 1 >= max_iter:
                 stop_reason = "iteration cap"

@@ -91,7 +91,7 @@ def lcurve(problem, design, measurements, betas, figure=None, log=None, results=
     runs, start = [], None
     say = log or (lambda m: None)
     for i, b in enumerate(betas):
-        path = None if results is None else f"{results[:-3] if results.endswith('.h5') else results}_beta{i}.h5"
+        path = None if results is None else f"{results.removesuffix('.h5')}_beta{i}.h5"
         r = invert(problem, design, measurements, beta=float(b), start=start, log=log, results=path,
                    **invert_kw)
         say(f"beta = {b:.3g}: |r| = {r.misfit_norm:.6e}, |gamma - gamma0| = {r.reg_norm:.3e}, "
