@@ -67,8 +67,9 @@ def plot_shapes(problem, target_values, target_obs, result, path, view="xy"):
 
     a, b = {"xy": (0, 1), "xz": (0, 2)}[view]
     fig, ax = plt.subplots(1, 2, figsize=(10, 4.2), sharex=True, sharey=True)
+    rec_obs = result.observation if result.observation is not None else problem.evaluate(result.values)
     for axis, vals, obs, title in ((ax[0], target_values, target_obs, "target"),
-                                   (ax[1], result.values, result.observation, "reconstructed")):
+                                   (ax[1], result.values, rec_obs, "reconstructed")):
         m = problem.build(vals)
         x = m.disc.X + obs.u[-1]
         surf = m.deformed_surface(x)

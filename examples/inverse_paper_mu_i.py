@@ -3,17 +3,19 @@ dry-state chemical potential mu_i (target -14392.9 J/mol, FORMULATION F9.2) from
 the chemical potential at 6 h.
 
 Exactly as the paper: experiment-like data u_meas = u_forw (1 + 0.01 eta), eta ~ U[-0.5, 0.5]
-(seeded) for u and mu at every control point; objective Eq. 104 normalised by the maximum
+(seeded) for u and mu at every control point (in-plane components of u for the flat sheets
+9.1 and 9.2, docs/inverse.md); objective Eq. 104 normalised by the maximum
 measured values with the Tikhonov term beta |gamma - gamma0|^2 (gamma = mu_i / |start|, prior
 gamma0 = the start, 10 % off the target); MMA; forward-difference gradients with
 Delta s = 0.01 s (the two solves of one gradient as one batch, in a process pool); stopping
 rule |L_i - L_{i-1}| / L_0 <= 1e-3, cap 25 iterations; beta from the residual L-curve (knee by
-maximum curvature, Kneedle as a check).  Reports mu_i, iterations and the noise-implied sigma
+maximum curvature, Kneedle as a check), then the inverse at that beta from the start.  Runs are
+recorded in out/inverse_mu_i_<case>*.h5 and a restarted run resumes from them.  Reports mu_i, iterations and the noise-implied sigma
 (F10): at 6 h the shape depends only weakly on mu_i, so sigma is wide.
 
 Writes out/inverse_mu_i_<case>.json and figures out/inverse_mu_i_<case>_{lcurve,history,shape}.png.
 
-    python examples/inverse_paper_mu_i.py --case all            # full seed meshes (~1 h on 2 cores)
+    python examples/inverse_paper_mu_i.py --case all            # full seed meshes (~40 min on 2 cores)
     python examples/inverse_paper_mu_i.py --case 9.1 --coarse   # half meshes, minutes
 """
 import argparse
@@ -30,7 +32,7 @@ from inverse_common import (
     write_json,
 )
 
-from gelkernels.inverse import DesignVariable, lcurve, synthetic
+from gelkernels.inverse import DesignVariable, invert, lcurve, synthetic
 from gelkernels.inverse.problems import seed_gel
 from gelkernels.units import J_PER_MOL
 
@@ -48,8 +50,11 @@ def run_case(case, coarse, out, executor, betas, seed=2026):
     os.makedirs(out, exist_ok=True)
     lc = lcurve(problem, design, meas, betas, figure=os.path.join(out, f"inverse_mu_i_{tag}_lcurve.png"),
                 executor=executor, max_iter=25, target=truth, components=COMPONENTS[case], log=print,
-                results=os.path.join(out, f"inverse_mu_i_{tag}.h5"))
-    r = lc.result
+                results=os.path.join(out, f"inverse_mu_i_{tag}.h5"), resume=True)
+    # the inverse at the chosen beta from the start (the L-curve's runs are warm-started)
+    r = invert(problem, design, meas, beta=lc.beta, executor=executor, max_iter=25, target=truth,
+               components=COMPONENTS[case], log=print, results=os.path.join(out, f"inverse_mu_i_{tag}_final.h5"),
+               resume=True)
     rep = r.identifiability["model.mu_i"]
     mu = r.values["model.mu_i"]
     within = abs(mu - MU_TAR) <= 3 * rep["sigma"]
@@ -82,7 +87,7 @@ def main(argv=None):
     ap.add_argument("--case", default="all", choices=["9.1", "9.2", "9.3", "all"])
     ap.add_argument("--coarse", action="store_true", help="half meshes of the same geometry")
     ap.add_argument("--executor", default="process", choices=["serial", "process"])
-    ap.add_argument("--betas", default="1e-5,1e-4,1e-3,1e-2,1e-1,1,10")
+    ap.add_argument("--betas", default="1e-5,1e-4,1e-3,1e-2,1e-1,1")
     ap.add_argument("--out", default="out")
     a = ap.parse_args(argv)
     betas = np.array([float(b) for b in a.betas.split(",")])

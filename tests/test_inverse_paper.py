@@ -17,7 +17,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "examples"))
 def test_paper_protocol_mu_i(case, tmp_path):
     from inverse_paper_mu_i import run_case
 
-    d = run_case(case, False, str(tmp_path), "process", np.logspace(-5, 1, 7))
+    d = run_case(case, False, str(tmp_path), "process", np.logspace(-5, 0, 6))
     assert d["target_within_3_sigma"], d
     assert d["iterations"] <= 25 and np.isfinite(d["sigma_J_per_mol"])
     for name in ("lcurve", "history", "shape"):
