@@ -13,7 +13,6 @@ Exit codes: 0 success; 1 a run (or a sweep variant) ended without completing; 2 
 build); 130 interrupted.
 """
 import argparse
-import importlib
 import json
 import os
 import sys
@@ -63,14 +62,15 @@ def _parser():
     _common(p)
     p = sub.add_parser("info", help="backends and devices found, versions")
     _common(p)
-    for name, what in (("inverse", "identify scenario parameters from synthetic measurements (F10)"),
-                       ("lcurve", "L-curve of the regularisation weight beta (F10)")):
-        p = sub.add_parser(name, help=what)
+    from gelkernels.inverse.cli import add_inverse_arguments, add_lcurve_arguments
+
+    for name, what, add in (("inverse", "identify scenario parameters from measurements (F10)",
+                             add_inverse_arguments),
+                            ("lcurve", "L-curve of the regularisation weight beta (F10)", add_lcurve_arguments)):
+        p = sub.add_parser(name, help=what, description="Design variables and --synthetic/--fixed "
+                           "paths are dotted scenario paths, e.g. gel.mu0, gel.mu_i, material.chi, bc.0.value.")
         p.add_argument("scenario")
-        p.add_argument("--out", default=None, help="output folder")
-        p.add_argument("--workers", type=int, default=None, help="worker processes for the forward batches")
-        p.add_argument("--seed", type=int, default=0, help="seed of the synthetic measurement noise")
-        p.add_argument("--options", default=None, help="TOML file with the inverse settings")
+        add(p, standalone=False)
         _common(p)
     return ap
 
@@ -180,20 +180,22 @@ def _cmd_info(a):
 
 
 def _cmd_inverse(a):
-    try:
-        mod = importlib.import_module("gelkernels.inverse")
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("gelkernels.inverse",):
-            raise
-        mod = None
-    fn = getattr(mod, "cli_inverse" if a.command == "inverse" else "cli_lcurve", None)
-    if fn is None:
-        _err("inverse analysis not available in this build")
-        return EXIT_INPUT
-    from gelkernels.scenario import load_scenario
+    """gelshell inverse|lcurve SCENARIO: the inverse driver (gelkernels/inverse/cli.py) on the
+    scenario as its forward problem (builder "scenario"); the scenario and every design
+    variable's bounds are validated before any solve (F10)."""
+    from gelkernels.backends import parse_spec
+    from gelkernels.inverse.cli import cli_inverse, cli_lcurve
+    from gelkernels.scenario import load_scenario, with_overrides
 
-    load_scenario(a.scenario)     # refuse a bad scenario before the driver starts
-    rc = fn(a)
+    scn = load_scenario(a.scenario)
+    for v in a.var:
+        with_overrides(scn, {v.path: v.lower})
+        with_overrides(scn, {v.path: v.upper})
+    name, dev = parse_spec(a.backend or "warp", a.device)
+    a.backend = f"{name}:{dev}"
+    a.problem = "scenario"
+    a.option = [*a.option, ("scenario", os.path.abspath(a.scenario))]
+    rc = (cli_inverse if a.command == "inverse" else cli_lcurve)(a)
     return EXIT_OK if rc is None else int(rc)
 
 

@@ -1,8 +1,7 @@
 """The gelshell CLI end to end (issue 5): run writes a results file and its figures, export writes
 VTU/XDMF, info lists backends and versions, a sweep runs variants in worker processes with the
 same results as a direct run, a run that gives up exits 1 with its finished steps saved, and
-inverse/lcurve exit 2 when the inverse driver is not in the build."""
-import importlib.util
+and inverse runs on a scenario file with bad design variables refused (exit 2)."""
 import json
 import os
 import subprocess
@@ -97,15 +96,24 @@ def test_run_that_gives_up_exits_1_and_keeps_its_steps(tmp_path, capsys):
         assert cp.t == r.steps()["t"][-1] > 0 and np.all(np.isfinite(cp.z)) and np.all(np.isfinite(cp.phi_n))
 
 
-def _has_driver(fn):
-    if importlib.util.find_spec("gelkernels.inverse") is None:
-        return False
-    return hasattr(importlib.import_module("gelkernels.inverse"), fn)
+INVERSE = ["--var", "gel.mu0=-2.2e5:-4e5:-1e5", "--synthetic", "gel.mu0=-2e5", "--fixed", "gel.t_d=30",
+           "--times", "0.05", "--dt0", "2", "--grow", "1.5", "--dt-max", "60", "--noise", "0.5"]
 
 
-@pytest.mark.parametrize("cmd", ["inverse", "lcurve"])
-def test_inverse_commands_without_the_driver(cmd, capsys):
-    if _has_driver(f"cli_{cmd}"):
-        pytest.skip(f"gelkernels.inverse.cli_{cmd} is part of this build")
-    assert main([cmd, str(SMALL), "--quiet"]) == 2
-    assert "inverse analysis not available in this build" in capsys.readouterr().err
+def test_inverse_on_a_scenario_recovers_mu0(tmp_path):
+    """gelshell inverse SCENARIO: the environment mu0 (F10, a scenario path) from synthetic data
+    with 0.5 % noise, start 10 % off, prior = start: within 1 % and within 3 sigma."""
+    out = tmp_path / "inv.json"
+    assert main(["inverse", str(SMALL), *INVERSE, "--out", str(out), "--quiet"]) == 0
+    rep = json.loads(out.read_text())["identifiability"]["gel.mu0"]
+    assert abs(rep["value"] / -2e5 - 1) < 0.01
+    assert abs(rep["value"] + 2e5) < 3 * rep["sigma"]
+
+
+@pytest.mark.parametrize("var, field", [("gel.mu9=-1:-2:0", "gel.mu9"), ("gel.t_d=100:-5:200", "gel.t_d")])
+def test_inverse_refuses_bad_design_variables(var, field, tmp_path, capsys):
+    """An unknown scenario path or bounds outside the schema's range: exit 2 naming the field."""
+    args = ["inverse", str(SMALL), "--var", var, "--synthetic", f"{field}=1", "--out", str(tmp_path / "x.json")]
+    assert main(args) == 2
+    assert field in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()

@@ -91,3 +91,16 @@ def test_scordelis_lo_scenario_matches_the_reference(tmp_path):
     area = float(np.sum(m.disc.wq * m.disc.ref[..., 6]))
     assert abs(reac[:, 2].sum() / (90.0 * 1e-4 * area) - 1) < 1e-7   # supports carry the weight (Newton tol.)
     assert x.shape == (m.disc.n_nodes, 3)
+
+
+def test_mu_i_fixes_the_initial_state_like_phi0(backend):
+    """gel.mu_i = mu_loc(0.999) builds the same initial state as gel.phi0 = 0.999 (F8, F10)."""
+    from gelkernels.scenario import with_overrides
+
+    from .scenario_util import SMALL
+
+    a = build_model(SMALL, backend=backend)
+    b = build_model(with_overrides(SMALL, {"gel.mu_i": a.material.mu_free(0.999)}), backend=backend)
+    assert abs(b.phi0 / 0.999 - 1) < 1e-12
+    (za, pa), (zb, pb) = a.initial_state(), b.initial_state()
+    assert np.abs(za - zb).max() <= 1e-9 * np.abs(za).max() and np.abs(pa - pb).max() < 1e-12

@@ -40,8 +40,13 @@ def _var(text):
     return DesignVariable(path, **kw)
 
 
-def _common(p):
-    p.add_argument("--problem", required=True, help="registered builder (seed_9_1, seed_9_2, seed_9_3) or module:function")
+def _common(p, standalone=True):
+    """The inverse arguments; `standalone=False` leaves out --problem and --backend, which
+    `gelshell inverse SCENARIO --backend ...` provides."""
+    if standalone:
+        p.add_argument("--problem", required=True,
+                       help="registered builder (seed_9_1, seed_9_2, seed_9_3, scenario) or module:function")
+        p.add_argument("--backend", default="warp:cpu")
     p.add_argument("--option", type=_kv, action="append", default=[], help="builder option KEY=VALUE")
     p.add_argument("--fixed", type=_kv, action="append", default=[], help="fixed design-path value PATH=VALUE")
     p.add_argument("--times", type=float, nargs="+", default=[1.0], help="measurement times [h]")
@@ -60,7 +65,6 @@ def _common(p):
     p.add_argument("--max-iter", type=int, default=30)
     p.add_argument("--executor", default="serial", help="serial | process | a registered runner")
     p.add_argument("--workers", type=int, default=None)
-    p.add_argument("--backend", default="warp:cpu")
     p.add_argument("--dt0", type=float, default=5.0)
     p.add_argument("--grow", type=float, default=1.5)
     p.add_argument("--dt-max", type=float, default=600.0)
@@ -69,16 +73,16 @@ def _common(p):
     p.add_argument("--out", help="JSON summary")
 
 
-def add_inverse_arguments(parser):
+def add_inverse_arguments(parser, standalone=True):
     """Arguments of `inverse` (one inverse run at a given beta)."""
-    _common(parser)
+    _common(parser, standalone)
     parser.add_argument("--beta", type=float, default=0.0)
     return parser
 
 
-def add_lcurve_arguments(parser):
+def add_lcurve_arguments(parser, standalone=True):
     """Arguments of `lcurve` (the residual L-curve over --betas, knee chosen automatically)."""
-    _common(parser)
+    _common(parser, standalone)
     parser.add_argument("--betas", type=float, nargs="+", default=list(np.logspace(-5, 1, 7)))
     parser.add_argument("--figure", help="PNG of the L-curve")
     return parser
@@ -93,6 +97,8 @@ def _setup(args):
     problem = ForwardProblem(args.problem, output_times=tuple(3600.0 * t for t in args.times),
                              options=dict(args.option), fixed=dict(args.fixed), backend=args.backend,
                              dt0=args.dt0, grow=args.grow, dt_max=args.dt_max)
+    for v in args.var:
+        problem.path_range(v.path)     # an unknown path is refused before any solve
     fields = tuple(f for f in args.fields.split(",") if f)
     if args.measurements:
         path = args.measurements
@@ -103,7 +109,8 @@ def _setup(args):
         meas = synthetic(problem, dict(args.synthetic), args.noise, args.seed, fields)[0]
     kw = dict(fields=fields, components=args.components, fd=args.fd, fd_step=args.fd_step, tol=args.tol,
               max_iter=args.max_iter, executor=args.executor, max_workers=args.workers, resume=args.resume,
-              target=dict(args.synthetic) or None, log=print)
+              target=dict(args.synthetic) or None,
+              log=None if getattr(args, "quiet", False) else print)
     return problem, meas, kw
 
 

@@ -46,7 +46,7 @@ PATH_RANGES = {
 _BC = re.compile(r"^bc\.(u0|u1|v0|v1)\.([xyz])$")
 
 
-def gel_path_range(path):
+def gel_path_range(path, **_options):
     """(lower, upper, lower closed, upper closed): admissible range of a design-variable path of
     the built-in gel builders; ValueError naming the path and the known paths when it is not one."""
     if path in PATH_RANGES:
@@ -155,10 +155,40 @@ def _spec(backend, device):
     return backend
 
 
+def build_scenario(values=None, backend=None, threads=None, scenario=None):
+    """A scenario file (docs/scenarios.md) as a forward problem: the design values are dotted
+    scenario paths (e.g. "gel.mu0", "gel.mu_i", "material.chi", "bc.0.value") applied by
+    gelkernels.scenario.with_overrides, which re-validates the whole scenario (F10)."""
+    from gelkernels.scenario import build_model, with_overrides
+
+    if not scenario:
+        raise ValueError("the scenario builder needs the option scenario=<path of a TOML file>")
+    return build_model(with_overrides(scenario, dict(values or {})), backend=backend, threads=threads)
+
+
+def scenario_path_range(path, scenario=None, **_options):
+    """Range of a scenario path as a design variable: the path must name a number in the
+    scenario (after its defaults); the allowed range is the schema's, checked when the value is
+    applied (gelkernels.scenario.with_overrides raises ScenarioError naming the field)."""
+    from gelkernels.scenario import load_scenario
+
+    cur = load_scenario(scenario).to_dict()
+    for key in path.split("."):
+        if isinstance(cur, list) and key.isdigit() and int(key) < len(cur):
+            cur = cur[int(key)]
+        elif isinstance(cur, dict) and key in cur:
+            cur = cur[key]
+        else:
+            raise ValueError(f"design-variable path {path!r} does not name a value of the scenario {scenario}")
+    if cur is not None and (isinstance(cur, bool) or not isinstance(cur, (int, float))):
+        raise ValueError(f"design-variable path {path!r} names a {type(cur).__name__}, not a number")
+    return (-math.inf, math.inf, False, False)
+
+
 @dataclass(frozen=True)
 class Builder:
     """A registered model builder: fn(values, backend, threads, **options) -> GelModel and the
-    admissible range of each design-variable path it understands (path_range(path))."""
+    admissible range of each design-variable path it understands (path_range(path, **options))."""
 
     fn: object
     path_range: object = gel_path_range
@@ -168,6 +198,7 @@ BUILDERS = {
     "seed_9_1": Builder(build_seed_9_1),
     "seed_9_2": Builder(build_seed_9_2),
     "seed_9_3": Builder(build_seed_9_3),
+    "scenario": Builder(build_scenario, scenario_path_range),
 }
 
 
@@ -267,9 +298,8 @@ class ForwardProblem:
         if not (self.dt0 > 0 and self.dt_max >= self.dt0 and self.grow >= 1.0):
             raise ValueError("time program: need dt0 > 0, dt_max >= dt0, grow >= 1, got "
                              f"dt0={self.dt0}, dt_max={self.dt_max}, grow={self.grow}")
-        builder = get_builder(self.builder)
         for path, _ in self.fixed:
-            builder.path_range(path)
+            self.path_range(path)
 
     def time_grid(self):
         """The planned step ends: dt0 growing by `grow` per step up to dt_max, with the
@@ -294,7 +324,7 @@ class ForwardProblem:
 
     def path_range(self, path):
         """Admissible (lower, upper, lower closed, upper closed) range of a design-variable path; ValueError if unknown."""
-        return get_builder(self.builder).path_range(path)
+        return get_builder(self.builder).path_range(path, **dict(self.options))
 
     def build(self, values):
         """The GelModel with the fixed values and then `values` applied."""

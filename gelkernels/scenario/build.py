@@ -16,8 +16,15 @@ def length_scale(scn):
     """Factor applied to every given length: lambda0 = phi0^(-1/3) when a gel's sizes are dry
     sizes (F3: the initial state is the dry network swollen isotropically to phi0), else 1."""
     if isinstance(scn, GelScenario) and scn.gel.dimensions == "dry":
-        return scn.gel.phi0 ** (-1.0 / 3.0)
+        return initial_phi0(scn) ** (-1.0 / 3.0)
     return 1.0
+
+
+def initial_phi0(scn):
+    """phi0 of a gel scenario: given, or the root of mu_loc(phi0) = gel.mu_i when that is set (F8)."""
+    from gelkernels.gel_model import phi0_from_mu_i
+
+    return scn.gel.phi0 if scn.gel.mu_i is None else phi0_from_mu_i(_material(scn), scn.gel.mu_i)
 
 
 def build_surface(scn):
@@ -70,7 +77,7 @@ def build_model(scenario, backend=None, device=None, threads=None):
     lam = length_scale(scn)
     if isinstance(scn, GelScenario):
         gs = scn.gel
-        m = GelModel(surf, _material(scn), scn.section.thickness * lam, phi0=gs.phi0, mu0=gs.mu0, t_d=gs.t_d,
+        m = GelModel(surf, _material(scn), scn.section.thickness * lam, phi0=gs.phi0, mu0=gs.mu0, t_d=gs.t_d, mu_i=gs.mu_i,
                      n_thickness=scn.section.n_thickness or 5, backend=backend, device=device,
                      ngauss=ngauss, threads=threads)
     else:

@@ -170,6 +170,9 @@ class GelSettings(_Model):
     mu0: float = Field(default=0.0, description="solvent chemical potential of the environment "
                                                 "[N mm/mol] (1 J/mol = 1e3 N mm/mol)")
     t_d: float = Field(default=300.0, gt=0, description="decay time of mu_bar(t) [s]")
+    mu_i: Optional[float] = Field(default=None, lt=0, description=(
+        "initial/dry-state chemical potential [N mm/mol]; when given it fixes the initial state "
+        "in place of phi0, which is then the root of mu_loc(phi0) = mu_i (F3, F8, F10)"))
     dimensions: Literal["initial", "dry"] = Field(default="initial", description=(
         "'initial': geometry and thickness are those of the initial (phi0-swollen) state; 'dry': "
         "they are dry sizes, scaled by lambda0 = phi0^(-1/3)"))
