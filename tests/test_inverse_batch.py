@@ -43,3 +43,19 @@ def test_sweep_and_sampled_points():
     corner = full.observations[0].u[0, 3 * 4]          # control point (u = 1, v = 0): index nu-1 * nv
     assert np.allclose(res.observations[0].u[0, 0], corner, rtol=1e-12, atol=1e-14)
     assert res.observations[0].u.shape == (1, 2, 3)
+
+
+@pytest.mark.parametrize("spec", ["taichi:cpu", "warp:cpu"])
+def test_stacked_batch_matches_serial(spec):
+    """The stacked runner (one block-diagonal system, gelkernels.stacked) against the members
+    solved one by one: 1e-10 relative; members that change the kernel data (mu_i moves phi0
+    and the dry reference) are reported as failures, never stacked wrongly."""
+    p = ForwardProblem("seed_9_1", output_times=(450.0, 900.0), options={"n1": 3, "n2": 6}, backend=spec)
+    members = MEMBERS[:2] + [{"model.mu0": -1.9e5, "bc.u1.x": 0.05}]
+    serial, stacked = run_batch(p, members), run_batch(p, members, executor="stacked")
+    assert serial.ok and stacked.ok
+    for a, b in zip(serial.observations, stacked.observations):
+        assert np.abs(a.u - b.u).max() <= 1e-10 * np.abs(a.u).max()
+        assert np.abs(a.mu - b.mu).max() <= 1e-10 * np.abs(a.mu).max()
+    bad = run_batch(p, MEMBERS, executor="stacked")
+    assert len(bad.failures) == 3 and "section" in bad.failures[0].message

@@ -13,9 +13,11 @@ How a batch runs (`executor`):
                            compiled kernels; `max_workers` defaults to the CPU count);
   a concurrent.futures.Executor   any executor (ProcessPoolExecutor, mpi4py.futures.MPIPoolExecutor);
   a dask.distributed Client       through Client.get_executor();
+  "stacked"                all members as one block-diagonal system in this process
+                           (gelkernels.stacked; the GPU form; members differ in boundary data
+                           only: mu0, mu_i, t_d, prescribed displacements);
   a registered runner name        `register_runner(name, fn)` plugs in other ways to run a
-                           batch, e.g. a stacked (block-diagonal, GPU) runner: fn(problem,
-                           members) -> list of Outcome.
+                           batch: fn(problem, members) -> list of outcomes.
 With backend threads = 1 (the ForwardProblem default) a member's result does not depend on
 where it ran: serial, process pool and dask give bitwise-identical observations.
 """
@@ -68,7 +70,30 @@ def _serial(problem, members):
     return [evaluate_member(problem, v) for v in members]
 
 
-_RUNNERS = {"serial": _serial}
+def _stacked(problem, members):
+    """All members as one block-diagonal system (gelkernels.stacked.StackedGelModel) on the
+    problem's time grid: one kernel launch over members x elements per assembly, the GPU form
+    of a batch.  Members that cannot share one system (different mesh or material) or a stacked
+    solve that gives up are reported for every member."""
+    import time
+
+    from gelkernels.stacked import StackedGelModel
+
+    t0 = time.perf_counter()
+    try:
+        models = [problem.build(v) for v in members]
+        stack = StackedGelModel(models)
+        res = problem.solve(stack)
+        if not res.completed:
+            raise RuntimeError(f"stacked forward solve did not finish: {res.message}")
+        per_member = [stack.split(z) for z in res.states]
+        return [("ok", problem.observe(m, res.times, [z[k] for z in per_member], res.step_log,
+                                        res.failed_steps, t0)) for k, m in enumerate(models)]
+    except Exception as exc:      # noqa: BLE001 - reported for every member of the batch
+        return [("error", type(exc).__name__, str(exc), traceback.format_exc())] * len(members)
+
+
+_RUNNERS = {"serial": _serial, "stacked": _stacked}
 _POOL = {}
 
 

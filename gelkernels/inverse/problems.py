@@ -335,22 +335,28 @@ class ForwardProblem:
     def evaluate(self, values):
         """Forward solve at design values `values` ({path: value}); Observation at the output
         times, or ForwardSolveError naming the values when the solve gives up."""
+        t0 = time.perf_counter()
+        m = self.build(values)
+        res = self.solve(m)
+        if not res.completed:
+            raise ForwardSolveError(f"forward solve at {dict(values)} did not finish: {res.message}")
+        return self.observe(m, res.times, res.states, res.step_log, res.failed_steps, t0)
+
+    def solve(self, model):
+        """solve_transient of `model` (one GelModel or a StackedGelModel) on the planned grid."""
         from solvers.newton import NewtonOptions
         from solvers.transient import solve_transient
 
-        t0 = time.perf_counter()
-        m = self.build(values)
         grid = self.time_grid()
-        res = solve_transient(m, grid[-1], output_times=grid, dt0=self.dt0, dt_max=self.dt_max,
-                              grow=self.grow, easy_iterations=10 ** 9,
-                              newton=NewtonOptions(rtol=self.newton_rtol))
-        if not res.completed:
-            raise ForwardSolveError(f"forward solve at {dict(values)} did not finish: {res.message}")
-        at = {round(t, 6): k for k, t in enumerate(res.times)}
+        return solve_transient(model, grid[-1], output_times=grid, dt0=self.dt0, dt_max=self.dt_max,
+                               grow=self.grow, easy_iterations=10 ** 9,
+                               newton=NewtonOptions(rtol=self.newton_rtol))
+
+    def observe(self, m, times, states, step_log, failed_steps, t0):
+        """The Observation of model m from its states on the grid (kept at the output times)."""
+        at = {round(t, 6): k for k, t in enumerate(times)}
         keep = [at[round(t, 6)] for t in self.output_times]
-        res.states = [res.states[k] for k in keep]
-        res.times = [res.times[k] for k in keep]
-        states = np.stack(res.states)                      # (n_t, n_cp, 4)
+        states = np.stack([states[k] for k in keep])       # (n_t, n_cp, 4)
         u = states[:, :, :3] - m.disc.X[None]
         mu = states[:, :, 3]
         if self.sample is not None:
@@ -362,9 +368,9 @@ class ForwardProblem:
                 uv = np.asarray(pts, dtype=float)
                 u = np.stack([m.displacement_at(z[:, :3], uv[:, 0], uv[:, 1]) for z in states])
                 mu = np.stack([_field_at(m, z[:, 3], uv) for z in states])
-        info = {"steps": len(res.step_log), "failed_steps": res.failed_steps,
-                "newton": int(sum(s[2] for s in res.step_log)), "wall_s": time.perf_counter() - t0}
-        return Observation(np.asarray(res.times), u, mu, info)
+        info = {"steps": len(step_log), "failed_steps": failed_steps,
+                "newton": int(sum(s[2] for s in step_log)), "wall_s": time.perf_counter() - t0}
+        return Observation(np.asarray([times[k] for k in keep]), u, mu, info)
 
 
 def _field_at(m, values, uv):
