@@ -13,20 +13,16 @@ volume swelling ratio along the centre line at 1, 2, 4, 5, 6 h).
 """
 import argparse
 
-from seed_common import run_seed, seed_gel
+from seed_common import run_seed
 
-from gelkernels.gel_model import GelModel
-from gelkernels.nurbs.geometry import rectangle
+from gelkernels.inverse.problems import build_seed_9_1
 
 PAPER = {"phi_eq": 0.3217, "lambda_eq": 3.1080}
 
 
 def build(backend, device, n1=10, n2=20):
-    m = GelModel(rectangle(10.0, 20.0, nx=n1, ny=n2), seed_gel(), 1.0, phi0=0.999, mu0=0.0,
-                 t_d=300.0, backend=backend, device=device)
-    m.fix("u0", "xyz")            # pinned edge X1 = 0
-    m.solvent_contact("u1")       # solvent at X1 = H
-    return m
+    """The paper's sheet (gelkernels.inverse.problems.build_seed_9_1, also the inverse problem)."""
+    return build_seed_9_1(None, backend=backend, device=device, n1=n1, n2=n2)
 
 
 def main(argv=None):

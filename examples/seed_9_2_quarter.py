@@ -13,23 +13,16 @@ line y = 0 at 1, 2, 4, 5, 6 h).
 """
 import argparse
 
-from seed_common import run_seed, seed_gel
+from seed_common import run_seed
 
-from gelkernels.gel_model import GelModel
-from gelkernels.nurbs.geometry import rectangle
+from gelkernels.inverse.problems import build_seed_9_2
 
 PAPER = {"phi_eq": 0.2870, "lambda_eq": 3.4848}
 
 
 def build(backend, device, n=10):
-    m = GelModel(rectangle(10.0, 10.0, nx=n, ny=n), seed_gel(), 1.0, phi0=0.999, mu0=0.0,
-                 t_d=300.0, backend=backend, device=device)
-    m.symmetry("u0", "x")
-    m.symmetry("v0", "y")
-    m.fix_nodes([0], "z")
-    m.solvent_contact("u1")
-    m.solvent_contact("v1")
-    return m
+    """The quarter sheet (gelkernels.inverse.problems.build_seed_9_2, also the inverse problem)."""
+    return build_seed_9_2(None, backend=backend, device=device, n=n)
 
 
 def main(argv=None):

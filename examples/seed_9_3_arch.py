@@ -12,25 +12,19 @@ out/seed_9_3_profiles.png.
     python examples/seed_9_3_arch.py --backend taichi
 """
 import argparse
-import numpy as np
-from seed_common import run_seed, seed_gel
 
-from gelkernels.gel_model import GelModel
-from gelkernels.nurbs.geometry import arched_strip
+import numpy as np
+from seed_common import run_seed
+
+from gelkernels.inverse.problems import ARCH_RISE, build_seed_9_3
 
 PAPER = {"phi_eq": 0.3666, "lambda_eq": 2.7277}
-RISE = 0.25
+RISE = ARCH_RISE  # dry rise delta [mm]
 
 
 def build(backend, device, n_u=20, n_v=10):
-    lam0 = 0.999 ** (-1.0 / 3.0)
-    surf = arched_strip(20.0 * lam0, RISE * lam0, 10.0 * lam0, n_u=n_u, n_v=n_v)
-    m = GelModel(surf, seed_gel(), 1.0 * lam0, phi0=0.999, mu0=0.0, t_d=300.0,
-                 backend=backend, device=device)
-    for side in ("u0", "u1"):
-        m.fix(side, "xyz")
-        m.solvent_contact(side)
-    return m
+    """The arched strip (gelkernels.inverse.problems.build_seed_9_3, also the inverse problem)."""
+    return build_seed_9_3(None, backend=backend, device=device, n_u=n_u, n_v=n_v)
 
 
 def main(argv=None):

@@ -7,17 +7,12 @@ import time
 import numpy as np
 from scipy.optimize import brentq
 
-from gelkernels.materials import Gel
+from gelkernels.inverse.problems import seed_gel  # noqa: F401  (the seed-paper gel, section 9)
 from gelkernels.nurbs.element_data import element_basis
 from gelkernels.units import J_PER_MOL
 from solvers.transient import solve_transient
 
 HOURS = (1, 2, 4, 5, 6)
-
-
-def seed_gel():
-    """G = 0.1 MPa, chi = 0.1, Omega = 1e-4 m^3/mol, D = 5e-9 m^2/s, 298 K (internal units)."""
-    return Gel(shear_modulus=0.1, chi=0.1, temperature=298.0, omega=1.0e5, diffusivity=5.0e-3)
 
 
 def line_profile(m, phi, v=0.5):

@@ -12,7 +12,7 @@ import seed_9_3_arch  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
 from gelkernels.nurbs.element_data import element_basis  # noqa: E402
-from seed_common import quadrature_grid, steady_state  # noqa: E402
+from seed_common import quadrature_grid, seed_gel, steady_state  # noqa: E402
 
 from solvers.transient import solve_transient  # noqa: E402
 
@@ -29,7 +29,7 @@ def test_seed_9_3_buckles_without_failed_steps(backend):
 def test_seed_9_2_steady_state_is_free_swelling(backend):
     """F9.6: phi = 0.05606 (the Flory-Rehner root at mu = 0) everywhere, to 1e-9."""
     ss = steady_state(seed_9_2_quarter.build, *backend.split(":"))
-    root = brentq(seed_9_2_quarter.seed_gel().mu_free, 1e-6, 1 - 1e-9, xtol=1e-15)
+    root = brentq(seed_gel().mu_free, 1e-6, 1 - 1e-9, xtol=1e-15)
     assert abs(root - 0.05606) < 5e-6
     for key in ("phi_min", "phi_max"):
         assert abs(ss[key] / root - 1) < 1e-9
