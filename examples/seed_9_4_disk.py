@@ -17,28 +17,19 @@ Writes out/seed_9_4_u<u>.json, out/seed_9_4_u<u>_shapes.png, out/seed_9_4_force_
 import argparse
 
 import numpy as np
-from seed_common import seed_gel
 from seed_disks import force_displacement_figure, run_disk
 
-from gelkernels.multipatch import MultiPatchGelModel
-from gelkernels.nurbs.geometry import disk_collapsed_centre
+from gelkernels.inverse.disk_problems import build_seed_9_4, seed_9_4_nodes
 
 U_VALUES = (3.2, 3.6, 4.0)
 SHAPE_MIN = (20, 40, 50, 60)
 
 
 def build(backend, device, u_max, t_ramp=3600.0, n=16, radius=10.0):
-    """The 9.4 model; returns (model, centre node, clamped-edge nodes)."""
-    lam0 = 0.999 ** (-1.0 / 3.0)
-    m = MultiPatchGelModel([disk_collapsed_centre(radius * lam0, p=2, q=2, n_u=n, n_v=n)], seed_gel(),
-                           1.0 * lam0, phi0=0.999, mu0=0.0, t_d=300.0, backend=backend, device=device)
-    m.clamp((0, "v1"))
-    m.solvent_contact((0, "v1"))
-    centre, ring = m.pole_nodes((0, "v0"))
-    m.fix_nodes(np.append(ring, centre), "xy")
-    m.prescribe(np.append(ring, centre), "z", ([0.0, t_ramp], [0.0, u_max]))
-    edge = np.union1d(m._side((0, "v1"), 0), m._side((0, "v1"), 1))
-    return m, centre, edge
+    """The 9.4 model (gelkernels.inverse.disk_problems.build_seed_9_4, also the inverse
+    problem); returns (model, centre node, clamped-edge nodes)."""
+    m = build_seed_9_4({"load.u": u_max}, backend=backend, device=device, n=n, t_ramp=t_ramp, radius=radius)
+    return (m, *seed_9_4_nodes(m))
 
 
 def main(argv=None):

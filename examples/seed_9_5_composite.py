@@ -17,54 +17,22 @@ Writes out/seed_9_5.json, out/seed_9_5_shapes.png, out/seed_9_5_force_displaceme
     python examples/seed_9_5_composite.py --backend taichi
 """
 import argparse
-import math
 
 import numpy as np
-from seed_common import seed_gel
 from seed_disks import force_displacement_figure, run_disk
 
-from gelkernels.multipatch import MultiPatchGelModel
-from gelkernels.nurbs.geometry import annulus
+from gelkernels.inverse.disk_problems import DISK_95_Q, build_seed_9_5, seed_9_5_nodes
 
 SHAPE_MIN = (30, 40, 50, 60)
-Q = 5.0e-3
-
-
-def composite_disk_patches(radii=(0.0, 5.0, 8.5, 12.0), n_sectors=3, n_u=6, n_v=(4, 3, 3), scale=1.0):
-    """Sectors x rings of exact rational quadratic annulus patches (u circumferential CCW,
-    v radial outward); patch index = ring * n_sectors + sector."""
-    pats = []
-    for ring in range(len(radii) - 1):
-        for k in range(n_sectors):
-            s = annulus(scale * radii[ring], scale * radii[ring + 1], 2, 2, n_u, n_v[ring],
-                        angle_deg=360.0 / n_sectors)
-            a = 2 * math.pi * k / n_sectors
-            c, si = math.cos(a), math.sin(a)
-            P = s.P.copy()
-            s.P[..., 0] = c * P[..., 0] - si * P[..., 1]
-            s.P[..., 1] = si * P[..., 0] + c * P[..., 1]
-            s.P[np.abs(s.P) < 1e-14 * scale * radii[-1]] = 0.0
-            pats.append(s)
-    return pats
+Q = DISK_95_Q
 
 
 def build(backend, device, q=Q, ramp=600.0, n_u=6, n_v=(4, 3, 3), n_sectors=3):
-    """The 9.5 model; returns (model, centre node, clamped-edge nodes)."""
-    lam0 = 0.999 ** (-1.0 / 3.0)
-    m = MultiPatchGelModel(composite_disk_patches(n_sectors=n_sectors, n_u=n_u, n_v=n_v, scale=lam0),
-                           seed_gel(), 1.0 * lam0, phi0=0.999, mu0=0.0, t_d=300.0,
-                           backend=backend, device=device)
-    outer = [(2 * n_sectors + k, "v1") for k in range(n_sectors)]
-    for s in outer:
-        m.clamp(s)
-        m.solvent_contact(s)
-    for k in range(n_sectors):
-        m.pole_constraint((k, "v0"))
-    # a_u x a_v = -z here: a negative follower pressure pushes the inner disk up (+z)
-    m.add_pressure(-q, patches=list(range(n_sectors)), history=([0.0, ramp], [0.0, 1.0]))
-    centre, _ = m.pole_nodes((0, "v0"))
-    edge = np.unique(np.concatenate([m._side(s, layer) for s in outer for layer in (0, 1)]))
-    return m, centre, edge
+    """The 9.5 model (gelkernels.inverse.disk_problems.build_seed_9_5, also the inverse
+    problem); returns (model, centre node, clamped-edge nodes)."""
+    m = build_seed_9_5({"load.q": q}, backend=backend, device=device, n_u=n_u, n_v=n_v,
+                       n_sectors=n_sectors, ramp=ramp)
+    return (m, *seed_9_5_nodes(m, n_sectors))
 
 
 def pressure_resultant(m, z, t):

@@ -9,6 +9,7 @@ pool, on a dask cluster or any concurrent.futures executor; the residual L-curve
 from .batch import BatchResult, MemberFailure, register_runner, run_batch, sweep
 from .cli import add_inverse_arguments, add_lcurve_arguments, cli_inverse, cli_lcurve
 from .design import DesignSpace, DesignVariable
+from .disk_problems import build_seed_9_4, build_seed_9_5
 from .identify import InverseError, InverseResult, Objective, identifiability, invert
 from .lcurve import LCurveResult, choose_knee, lcurve
 from .measurements import Measurements, synthetic
@@ -45,6 +46,8 @@ __all__ = [
                        "build_seed_9_1",
                        "build_seed_9_2",
                        "build_seed_9_3",
+                       "build_seed_9_4",
+                       "build_seed_9_5",
                        "choose_knee",
                        "cli_inverse",
                        "cli_lcurve",

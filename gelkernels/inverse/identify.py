@@ -325,11 +325,17 @@ class _ResultsFile:
 
 
 def _inv(F):
-    """Inverse of a symmetric positive-definite matrix, inf where it is singular."""
+    """Inverse of a symmetric positive-definite matrix, inf where it is singular.  Singularity
+    is judged on the diagonally scaled D F D (D = diag(F)^-1/2), so design variables of very
+    different units (mu0 ~ 1e5 N mm/mol, a pressure ~ 1e-3 N/mm^2) are not taken for it."""
     n = F.shape[0]
-    if not np.all(np.isfinite(F)) or np.linalg.cond(F) > 1e14:
+    if not np.all(np.isfinite(F)) or np.any(np.diag(F) <= 0):
         return np.full((n, n), np.inf)
-    return np.linalg.inv(F)
+    d = 1.0 / np.sqrt(np.diag(F))
+    Fs = F * np.outer(d, d)
+    if np.linalg.cond(Fs) > 1e14:
+        return np.full((n, n), np.inf)
+    return np.linalg.inv(Fs) * np.outer(d, d)
 
 
 def _inv_sandwich(H, N):

@@ -356,8 +356,10 @@ class ForwardProblem:
         """The Observation of model m from its states on the grid (kept at the output times)."""
         at = {round(t, 6): k for k, t in enumerate(times)}
         keep = [at[round(t, 6)] for t in self.output_times]
-        states = np.stack([states[k] for k in keep])       # (n_t, n_cp, 4)
-        u = states[:, :, :3] - m.disc.X[None]
+        # control-point rows only: a multi-patch model's state carries its multipliers after them
+        n_cp = getattr(m, "n_cp", len(m.disc.X))
+        states = np.stack([states[k][:n_cp] for k in keep])       # (n_t, n_cp, 4)
+        u = states[:, :, :3] - m.disc.X[None, :n_cp]
         mu = states[:, :, 3]
         if self.sample is not None:
             kind, pts = self.sample
