@@ -16,6 +16,9 @@ Design-variable paths understood by every built-in gel builder (internal units, 
   material.chi / material.shear_modulus / material.diffusivity / material.temperature
   bc.<side>.<x|y|z>           prescribed displacement [mm] of the edge row of side u0/u1/v0/v1
 
+The disk builders seed_9_4 and seed_9_5 (disk_problems.py) take the model./material. paths and
+load.u (prescribed centre displacement) or load.q (lateral pressure) instead of bc.*.
+
 A scenario-dict-based problem (apply `with_overrides`, then build) is one more builder: a
 function `builder(values, backend, threads, **options) -> GelModel` registered with
 `register_builder(name, fn, paths)`, or given as "module:function".
