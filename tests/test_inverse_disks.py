@@ -118,7 +118,7 @@ def test_disk_mu0_recovered(name):
 def test_disk_mu0_and_load_recovered(name):
     """mu0 (-200 J/mol) and the load (9.4: u = 2 mm; 9.5: q = 5e-3 N/mm^2) together, both from
     starts 10 % off: mu0 within 1 %, the load within 2 %, each within 3 sigma of the
-    identifiability report (or 0.2 %), sigma finite.  (About 40 s and 70 s on 2 cores.)"""
+    identifiability report (or 0.2 %), sigma finite.  (About 25 s and 50 s on a quiet 2-core VM.)"""
     paths = ("model.mu0", CASES[name][1])
     truth, r = _invert(name, paths, seed=11)
     _check(name, paths, truth, r)
