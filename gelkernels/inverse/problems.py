@@ -16,6 +16,9 @@ Design-variable paths understood by every built-in gel builder (internal units, 
   material.chi / material.shear_modulus / material.diffusivity / material.temperature
   bc.<side>.<x|y|z>           prescribed displacement [mm] of the edge row of side u0/u1/v0/v1
 
+The disk builders seed_9_4 and seed_9_5 (disk_problems.py) take the model./material. paths and
+load.u (prescribed centre displacement) or load.q (lateral pressure) instead of bc.*.
+
 A scenario-dict-based problem (apply `with_overrides`, then build) is one more builder: a
 function `builder(values, backend, threads, **options) -> GelModel` registered with
 `register_builder(name, fn, paths)`, or given as "module:function".
@@ -356,8 +359,10 @@ class ForwardProblem:
         """The Observation of model m from its states on the grid (kept at the output times)."""
         at = {round(t, 6): k for k, t in enumerate(times)}
         keep = [at[round(t, 6)] for t in self.output_times]
-        states = np.stack([states[k] for k in keep])       # (n_t, n_cp, 4)
-        u = states[:, :, :3] - m.disc.X[None]
+        # control-point rows only: a multi-patch model's state carries its multipliers after them
+        n_cp = getattr(m, "n_cp", len(m.disc.X))
+        states = np.stack([states[k][:n_cp] for k in keep])       # (n_t, n_cp, 4)
+        u = states[:, :, :3] - m.disc.X[None, :n_cp]
         mu = states[:, :, 3]
         if self.sample is not None:
             kind, pts = self.sample
