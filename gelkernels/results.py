@@ -180,17 +180,22 @@ class ResultsWriter:
         res[n:] = rows
 
     def static_result(self, res):
-        """Write a StaticResult (all converged load steps) and flush."""
+        """Write a StaticResult (all converged load steps) or a ContinuationResult (arc-length
+        steps; their corrector iteration counts stand for the Newton logs) and flush."""
         f = self.f
-        for k, (lf, x, reac, log) in enumerate(zip(res.load_factors, res.states, res.reactions, res.logs)):
-            self._newton(log)
+        logs = getattr(res, "logs", None) or [None] * len(res.load_factors)
+        for k, (lf, x, reac, log) in enumerate(zip(res.load_factors, res.states, res.reactions, logs)):
+            if log is not None:
+                self._newton(log)
+            else:
+                _grow(f["steps/newton_offset"], f["newton/residual"].shape[0])
             _grow(f["outputs/load_factor"], lf)
             _grow(f["outputs/step"], k)
             _grow(f["outputs/x"], x)
             _grow(f["outputs/reactions"], reac)
             _grow(f["steps/load_factor"], lf)
             _grow(f["steps/wall_s"], time.perf_counter() - self.t0)
-            _grow(f["steps/newton_iterations"], log.iterations)
+            _grow(f["steps/newton_iterations"], log.iterations if log is not None else res.iterations[k])
         f.flush()
 
     def finish(self, completed, message=""):

@@ -104,3 +104,24 @@ def test_mu_i_fixes_the_initial_state_like_phi0(backend):
     assert abs(b.phi0 / 0.999 - 1) < 1e-12
     (za, pa), (zb, pb) = a.initial_state(), b.initial_state()
     assert np.abs(za - zb).max() <= 1e-9 * np.abs(za).max() and np.abs(pa - pb).max() < 1e-12
+
+
+def test_shell_scenario_by_arc_length_continuation(backend, tmp_path):
+    """[continuation] runs arc-length steps (solvers/continuation.py) instead of the load steps;
+    every stored state is the equilibrium at its load factor (solve_static there, 1e-6)."""
+    from gelkernels.scenario import with_overrides
+    from solvers.static import solve_static
+
+    scn = with_overrides(EXAMPLES / "scordelis_lo.toml",
+                         {"continuation": {"arc_length": 0.005, "lf_max": 1e-2},
+                          "output.figures": [], "output.directory": str(tmp_path)})
+    out = run(scn, backend=backend, results=str(tmp_path / "c.h5"), quiet=True, figures=False)
+    assert out.completed and out.n_steps >= 3
+    r = Results(out.results)
+    lfs = np.asarray(r.f["outputs/load_factor"])
+    assert lfs[-1] >= 1e-2 and np.all(np.diff(lfs) > 0)
+    m = build_model(scn, backend=backend)
+    for k in (0, len(lfs) - 1):
+        x = solve_static(m, list(np.linspace(lfs[k] / 4, lfs[k], 4))).x
+        xk = np.asarray(r.f["outputs/x"][k]).reshape(x.shape)
+        assert np.abs(xk - x).max() <= 1e-6 * np.abs(x - m.disc.X).max()

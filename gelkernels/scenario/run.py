@@ -120,11 +120,7 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
         if isinstance(scn, GelScenario):
             res, n_steps = _run_transient(scn, model, linear, writer, start, quiet)
         else:
-            from solvers.static import solve_static
-
-            lsp = scn.load_steps
-            res = solve_static(model, lsp.load_factors, linear, newton_options(scn), lsp.max_cuts,
-                               raise_on_failure=False)
+            res = _run_static(scn, model, linear)
             writer.static_result(res)
             n_steps = len(res.load_factors)
         writer.finish(res.completed, res.message)
@@ -147,6 +143,22 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
         print(f"{scn.name}: {'completed' if res.completed else 'NOT completed: ' + res.message}; "
               f"{n_steps} steps ({done_before} before restart), {out.wall_s:.1f} s; results {path}")
     return out
+
+
+def _run_static(scn, model, linear):
+    """Load steps (solve_static) or, with [continuation], arc-length steps to lf_max (F6)."""
+    if scn.continuation is None:
+        from solvers.static import solve_static
+
+        lsp = scn.load_steps
+        return solve_static(model, lsp.load_factors, linear, newton_options(scn), lsp.max_cuts,
+                            raise_on_failure=False)
+    from solvers.continuation import ContinuationOptions, solve_arclength
+
+    c = scn.continuation
+    opts = ContinuationOptions(c.arc_length, c.constraint, psi=c.psi, target_iterations=c.target_iterations,
+                               max_steps=c.max_steps)
+    return solve_arclength(model, opts, lf_max=c.lf_max, linear_solver=linear)
 
 
 def default_figures(scn):

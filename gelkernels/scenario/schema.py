@@ -296,6 +296,17 @@ class LoadSteps(_Model):
     max_cuts: int = Field(default=8, ge=0, le=30, description="halvings of a failed step")
 
 
+class Continuation(_Model):
+    """Arc-length continuation through limit points in place of load steps (solvers/continuation.py)."""
+
+    arc_length: float = Field(gt=0, description="initial arc length Delta l (norm of the path dofs, solvers/continuation.py)")
+    lf_max: float = Field(gt=0, description="stop once the load factor passes this value")
+    constraint: Literal["cylindrical", "riks"] = "cylindrical"
+    psi: float = Field(default=0.0, ge=0, description="load-term weight of the constraint")
+    target_iterations: int = Field(default=5, ge=1, le=50)
+    max_steps: int = Field(default=200, ge=1, le=100000)
+
+
 class SolverSettings(_Model):
     """Linear solver and Newton tolerances (solvers/linear.py, solvers/newton.py)."""
 
@@ -395,6 +406,8 @@ class ShellScenario(_ScenarioBase):
     bc: list[ShellBC] = Field(default=[])
     loads: ShellLoads = Field(default_factory=ShellLoads)
     load_steps: LoadSteps = Field(default_factory=LoadSteps)
+    continuation: Optional[Continuation] = Field(default=None, description=(
+        "arc-length continuation to lf_max instead of the load steps (through limit points)"))
 
 
 Scenario = Union[GelScenario, ShellScenario]
