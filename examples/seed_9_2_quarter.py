@@ -11,9 +11,7 @@ line y = 0 at 1, 2, 4, 5, 6 h).
 
     python examples/seed_9_2_quarter.py --backend taichi
 """
-import argparse
-
-from seed_common import run_seed
+from seed_common import example_parser, run_seed
 
 from gelkernels.inverse.problems import build_seed_9_2
 
@@ -26,10 +24,7 @@ def build(backend, device, n=10):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backend", default=None)
-    ap.add_argument("--device", default=None)
-    ap.add_argument("--out", default="out")
+    ap = example_parser(__doc__)
     a = ap.parse_args(argv)
     return run_seed(build(a.backend, a.device), "seed_9_2", PAPER, a.out, v_line=0.0, xlabel="x / (L/2)",
                     build=build)[0]

@@ -11,10 +11,8 @@ out/seed_9_3_profiles.png.
 
     python examples/seed_9_3_arch.py --backend taichi
 """
-import argparse
-
 import numpy as np
-from seed_common import run_seed
+from seed_common import example_parser, run_seed
 
 from gelkernels.inverse.problems import ARCH_RISE, build_seed_9_3
 
@@ -28,10 +26,7 @@ def build(backend, device, n_u=20, n_v=10):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backend", default=None)
-    ap.add_argument("--device", default=None)
-    ap.add_argument("--out", default="out")
+    ap = example_parser(__doc__)
     a = ap.parse_args(argv)
     m = build(a.backend, a.device)
     rc, res = run_seed(m, "seed_9_3", PAPER, a.out, extra=midspan_rise, build=build)

@@ -14,9 +14,8 @@ Writes out/seed_9_4_u<u>.json, out/seed_9_4_u<u>_shapes.png, out/seed_9_4_force_
 
     python examples/seed_9_4_disk.py --backend taichi
 """
-import argparse
-
 import numpy as np
+from seed_common import example_parser
 from seed_disks import force_displacement_figure, run_disk
 
 from gelkernels.inverse.disk_problems import build_seed_9_4, seed_9_4_nodes
@@ -33,10 +32,7 @@ def build(backend, device, u_max, t_ramp=3600.0, n=16, radius=10.0):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backend", default=None)
-    ap.add_argument("--device", default=None)
-    ap.add_argument("--out", default="out")
+    ap = example_parser(__doc__)
     ap.add_argument("--n", type=int, default=16, help="elements per direction")
     a = ap.parse_args(argv)
     curves, rc = {}, 0

@@ -16,9 +16,8 @@ Writes out/seed_9_5.json, out/seed_9_5_shapes.png, out/seed_9_5_force_displaceme
 
     python examples/seed_9_5_composite.py --backend taichi
 """
-import argparse
-
 import numpy as np
+from seed_common import example_parser
 from seed_disks import force_displacement_figure, run_disk
 
 from gelkernels.inverse.disk_problems import DISK_95_Q, build_seed_9_5, seed_9_5_nodes
@@ -44,10 +43,7 @@ def pressure_resultant(m, z, t):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--backend", default=None)
-    ap.add_argument("--device", default=None)
-    ap.add_argument("--out", default="out")
+    ap = example_parser(__doc__)
     a = ap.parse_args(argv)
     m, centre, edge = build(a.backend, a.device)
     out, res = run_disk(m, "seed_9_5", 3600.0, [60.0 * t for t in SHAPE_MIN], edge, centre, a.out,

@@ -15,6 +15,18 @@ from solvers.transient import solve_transient
 HOURS = (1, 2, 4, 5, 6)
 
 
+def example_parser(doc):
+    """The examples' command line: --backend, --device (default: GELSHELL_BACKEND or taichi:cpu)
+    and --out (output folder); callers may add their own arguments."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", default="out")
+    return ap
+
+
 def line_profile(m, phi, v=0.5):
     """phi at the quadrature points nearest the parameter line v, ordered along u."""
     pts = element_basis(m.surface).uv.reshape(-1, 2)

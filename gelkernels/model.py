@@ -145,6 +145,13 @@ class ShellModel:
             load.add(x, lf, R, K)
         return R, K
 
+    def reactions(self, R):
+        """Support reactions: the full residual R at the constrained dofs, zero elsewhere (F8)."""
+        d, _ = self.constraints.prescribed()
+        reac = np.zeros_like(R)
+        reac[d] = R[d]
+        return reac
+
     def deformed_surface(self, x):
         """The NURBS surface with control points x (same knots and weights)."""
         s = self.surface.copy()

@@ -150,12 +150,9 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
             continue
         x, lf, du_prev, dlf_prev = x_new, lf_new, du_step, dlf_step
         R, _ = model.residual(x, lf, False)
-        d, _ = model.constraints.prescribed()
-        reac = np.zeros_like(R)
-        reac[d] = R[d]
         res.load_factors.append(lf)
         res.states.append(x.copy())
-        res.reactions.append(reac)
+        res.reactions.append(model.reactions(R))
         res.arc_lengths.append(dl)
         res.iterations.append(its)
         if log_fn:

@@ -83,12 +83,9 @@ def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None
         targets.pop(0)
         x, lf_done = trial, lf
         R, _ = model.residual(x, lf, False)
-        d, _ = model.constraints.prescribed()
-        reac = np.zeros_like(R)
-        reac[d] = R[d]
         res.load_factors.append(lf)
         res.states.append(x.copy())
-        res.reactions.append(reac)
+        res.reactions.append(model.reactions(R))
         res.logs.append(log)
         if log_fn:
             log_fn(f"lf = {lf:.4g}: converged in {log.iterations} iterations, residuals "

@@ -133,9 +133,7 @@ def solve_transient(model, t_end, output_times=None, dt0=10.0, dt_min=1e-3, dt_m
             res.times.append(t)
             res.states.append(z.copy())
             res.phi.append(phi_n.copy())
-            reac = np.zeros_like(R)
-            d = np.fromiter(model.constraints.fixed.keys(), dtype=np.int64)
-            reac[d] = R[d]
+            reac = model.reactions(R)
             res.reactions.append(reac)
             k_out += 1
         if log.iterations <= easy_iterations:

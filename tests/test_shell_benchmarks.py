@@ -4,7 +4,7 @@ import numpy as np
 
 from gelkernels.materials import NeoHookean, SaintVenantKirchhoff, Section
 from gelkernels.model import ShellModel
-from gelkernels.nurbs.geometry import cylindrical_panel, rectangle, sphere_octant
+from gelkernels.nurbs.geometry import cylindrical_panel, rectangle
 from solvers.linear import AMGKrylovSolver
 from solvers.static import solve_static
 
@@ -117,17 +117,9 @@ def test_balloon_inflation(backend):
     """Incompressible neo-Hookean sphere (octant with symmetry), follower pressure control up to
     lambda = 1.3: p = 2 (t/R) mu (1/lam - lam^-7) within 0.5% (p is the true pressure on the
     current surface)."""
-    R0, t, mu = 10.0, 0.1, 1.0
+    from .test_continuation import R0, balloon, p_exact
 
-    def p_exact(lam):
-        return 2 * (t / R0) * mu * (1 / lam - lam ** -7)
-
-    m = ShellModel(sphere_octant(R0, n_u=3, n_v=3), NeoHookean(mu), Section(t, 3), backend=backend)
-    m.symmetry("u0", "y")
-    m.symmetry("u1", "x")
-    m.symmetry("v0", "z")
-    m.fix("v1", "xy")
-    m.add_pressure(1.0)
+    m = balloon(backend)
     lams = np.array([1.1, 1.2, 1.3])
     res = solve_static(m, p_exact(lams))
     for p, x in zip(res.load_factors, res.states):
