@@ -108,6 +108,20 @@ def fresh_kernel_caches():
                     os.environ[k] = v
 
 
+def run_worker(script, name, worker_args):
+    """Run `script --worker --out FILE *worker_args` in a fresh process (Taichi picks its arch
+    and thread count once per process); return its JSON result plus the cpu_monitor record."""
+    with tempfile.TemporaryDirectory(prefix="gelkernels-bench-") as tmp:
+        out = os.path.join(tmp, "result.json")
+        monitor = {}
+        with cpu_monitor(monitor):
+            proc = subprocess.run([sys.executable, os.path.abspath(script), "--worker", "--out", out,
+                                   *map(str, worker_args)])
+        if proc.returncode != 0:
+            raise SystemExit(f"worker {name} failed (exit {proc.returncode})")
+        return {**json.loads(Path(out).read_text()), "cpu_monitor": monitor}
+
+
 def write_results(stem, payload):
     """Write benchmarks/results/<stem>_<hostname>.json and return its path."""
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -21,13 +21,12 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from _common import REPO, cpu_monitor, header, write_results
+from _common import REPO, header, run_worker, write_results
 
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "examples"))
@@ -120,18 +119,9 @@ def main():
     if args.worker:
         worker(args)
         return
-    configs = []
-    for mode in args.modes:
-        out = str(REPO / "benchmarks" / "results" / f".batches_{mode.replace(':', '_')}.json")
-        monitor = {}
-        with cpu_monitor(monitor):
-            proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", "--mode", mode,
-                                   "--out", out, "--t-end", str(args.t_end), "--repeats", str(args.repeats),
-                                   "--threads", str(args.threads), "--sizes", *map(str, args.sizes)])
-        if proc.returncode != 0:
-            raise SystemExit(f"{mode} failed (exit {proc.returncode})")
-        configs.append({**json.loads(Path(out).read_text()), "cpu_monitor": monitor})
-        os.remove(out)
+    configs = [run_worker(__file__, mode, ["--mode", mode, "--t-end", args.t_end, "--repeats", args.repeats,
+                                           "--threads", args.threads, "--sizes", *args.sizes])
+               for mode in args.modes]
     payload = dict(header(benchmark="batches"), problem={"member": "examples/seed_9_1_sheet.py",
                    "t_end_s": args.t_end, "varied": "mu0 from -100 to -300 J/mol"},
                    repeats=args.repeats, configs=configs)

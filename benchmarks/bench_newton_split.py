@@ -20,12 +20,11 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-from _common import REPO, cpu_monitor, header, write_results
+from _common import REPO, header, run_worker, write_results
 
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "examples"))
@@ -112,17 +111,7 @@ def main():
         worker(args)
         return
     meta = header(benchmark="newton_split")
-    configs = []
-    for spec in args.configs:
-        out = str(REPO / "benchmarks" / "results" / f".newton_{spec.replace(':', '_')}.json")
-        monitor = {}
-        with cpu_monitor(monitor):
-            proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--worker", "--backend", spec,
-                                   "--out", out, "--sizes", *map(str, args.sizes)])
-        if proc.returncode != 0:
-            raise SystemExit(f"worker {spec} failed (exit {proc.returncode})")
-        configs.append({**json.loads(Path(out).read_text()), "cpu_monitor": monitor})
-        os.remove(out)
+    configs = [run_worker(__file__, spec, ["--backend", spec, "--sizes", *args.sizes]) for spec in args.configs]
     payload = dict(meta, problem={"geometry": "square sheet 10 x 10 x 1 mm, seed gel, 9.1 conditions",
                                   "degree": 2, "dt_s": DT, "linear_solver": "direct (SuperLU, CPU)"},
                    configs=configs)
