@@ -5,8 +5,10 @@
   with a diagonal pivot threshold of 0.1.  The coupled gel tangent mixes force rows (~G T L)
   and time-integrated solvent rows (~dt M / Omega) whose scales differ by many orders; without
   the scaling, partial pivoting leaves the diagonal and the fill grows near to dense (a
-  6888-unknown gel system: 2.9e7 factor entries and 19 s, against 3.3e6 and 0.45 s scaled).  Its API cannot reuse a symbolic factorisation across calls; scikit-umfpack (which
-  could) does not build on this platform without SuiteSparse, so it is not offered.
+  6888-unknown gel system: 2.9e7 factor entries and 19 s, against 3.3e6 and 0.45 s scaled).
+  Independent blocks (stacked batches) are factorised in parallel threads.  Its API cannot
+  reuse a symbolic factorisation across calls; scikit-umfpack (which could) does not build on
+  this platform without SuiteSparse, so it is not offered.
 - "amg": pyamg smoothed aggregation with the rigid-body near-nullspace (translations and
   rotations about the current control points) as the preconditioner of scipy CG (symmetric
   tangents) or GMRES (follower loads), on the diagonally scaled system.  A saddle-point
@@ -16,8 +18,12 @@
   K, B the scaled displacement block and constraint rows, g = 1; (K + g B^T B)^-1 by one AMG
   cycle (it is SPD even where K alone is singular on the C0 space, e.g. interface hinges).
 """
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
 
@@ -26,31 +32,101 @@ class LinearSolverError(RuntimeError):
 
 
 class DirectSolver:
-    """Sparse LU (SuperLU) of each Newton tangent, diagonally scaled, in symmetric mode."""
+    """Sparse LU (SuperLU) of each Newton tangent, diagonally scaled, in symmetric mode.
+
+    A tangent that falls apart into independent blocks (the members of a stacked batch,
+    gelkernels/stacked.py, or any disconnected system) is factorised block by block in a thread
+    pool: SuperLU releases the GIL, so the blocks of an N-member stack run on `threads` cores at
+    once, and each block gets the same ordering and pivots as that member solved alone.  The
+    blocks are the connected components of the matrix graph (scipy.sparse.csgraph), found once
+    per sparsity pattern; more than 4 x threads components are merged, in order, into 4 x
+    threads block-diagonal chunks of similar size.  `threads`: worker threads (None: the
+    process's CPU affinity; 1: serial)."""
 
     name = "direct"
     method = "superlu"
 
-    def __init__(self):
-        self.stats = {"solves": 0}
+    def __init__(self, threads=None):
+        if threads is not None and (int(threads) != threads or threads < 1):
+            raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
+        self.threads = int(threads) if threads is not None else len(os.sched_getaffinity(0))
+        self.stats = {"solves": 0, "blocks": 1}
+        self._pattern = None      # (indptr, indices, permutation or None, chunk bounds)
+        self._pool = None
 
     def solve(self, K, b, near_nullspace=None):
+        K = sp.csr_matrix(K)
         diag = np.abs(K.diagonal())
         if not np.all(np.isfinite(diag)):
             raise LinearSolverError("direct solver: non-finite entries on the tangent's diagonal")
         d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))   # zero blocks (multipliers) unscaled
-        S = sp.diags(d)
         self.stats["solves"] += 1
-        try:
-            lu = spla.splu(sp.csc_matrix(S @ K @ S), permc_spec="MMD_AT_PLUS_A",
-                           diag_pivot_thresh=0.1, options={"SymmetricMode": True})
-        except RuntimeError as exc:
-            raise LinearSolverError(f"direct solver: {exc}") from exc
-        dc = d if np.ndim(b) == 1 else d[:, None]     # one or several right-hand sides
-        x = dc * lu.solve(dc * b)
+        perm, bounds = self._blocks(K)
+        rhs = (d if np.ndim(b) == 1 else d[:, None]) * b   # one or several right-hand sides
+        if perm is not None:
+            K, rhs, d = K[perm][:, perm], rhs[perm], d[perm]
+
+        def block(lo_hi):
+            lo, hi = lo_hi
+            where = "" if len(bounds) == 2 else f" (independent block of rows {lo}:{hi})"
+            return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where)
+
+        if len(bounds) == 2:
+            y = block((0, K.shape[0]))
+        else:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="superlu")
+            y = np.concatenate(list(self._pool.map(block, zip(bounds[:-1], bounds[1:]))))
+        x = (d if np.ndim(b) == 1 else d[:, None]) * y
+        if perm is not None:
+            x[perm] = x.copy()
         if not np.all(np.isfinite(x)):
             raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
         return x
+
+    def _blocks(self, K):
+        """(permutation making the blocks contiguous or None, chunk bounds) of K's pattern."""
+        p = self._pattern
+        if p is not None and np.array_equal(p[0], K.indptr) and np.array_equal(p[1], K.indices):
+            return p[2], p[3]
+        perm, bounds = None, np.array([0, K.shape[0]])
+        if self.threads > 1:
+            n_comp, labels = csgraph.connected_components(K, directed=False)
+            if n_comp > 1:
+                order = np.argsort(labels, kind="stable")
+                starts = np.searchsorted(labels[order], np.arange(n_comp + 1))
+                bounds = starts
+                if n_comp > 4 * self.threads:           # merge into 4 x threads chunks
+                    targets = np.linspace(0, K.shape[0], 4 * self.threads + 1)
+                    bounds = np.unique(starts[np.searchsorted(starts, targets)])
+                perm = None if np.array_equal(order, np.arange(K.shape[0])) else order
+        self.stats["blocks"] = len(bounds) - 1
+        self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds)
+        return perm, bounds
+
+
+def _scaled_rows(K, d, lo, hi):
+    """Rows lo:hi of the CSR matrix K, scaled to D^-1/2 K D^-1/2 (d = diag^-1/2), as a square
+    block: rows lo:hi of a block-diagonal K hold no entry outside columns lo:hi."""
+    p0, p1 = K.indptr[lo], K.indptr[hi]
+    indptr, cols = K.indptr[lo:hi + 1] - p0, K.indices[p0:p1] - lo
+    rows = np.repeat(np.arange(hi - lo), np.diff(indptr))
+    data = K.data[p0:p1] * d[lo:hi][rows] * d[lo:hi][cols]
+    return sp.csr_matrix((data, cols, indptr), shape=(hi - lo, hi - lo))
+
+
+def _factor_solve(A, rhs, where=""):
+    """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, pivot threshold 0.1) and its
+    solve.  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises A^T without a
+    format conversion and solves A x = rhs as (A^T)^T x = rhs."""
+    At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
+    try:
+        lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+                       options={"SymmetricMode": True})
+    except RuntimeError as exc:
+        raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
+                                f"factorised (SuperLU: {str(exc).strip()})") from exc
+    return lu.solve(rhs, trans="T")
 
 
 class AMGKrylovSolver:

@@ -1,7 +1,7 @@
 """CUDA paths of both backends against the same backend on the CPU (marker `gpu`; skipped
 without a CUDA driver): shell and gel residuals and tangents to 1e-10 relative, a Scordelis-Lo
-solve and a gel transient to 1e-8.  The CPU reference of each case runs in a subprocess
-(tests/gpu_cases.py), since Taichi holds one arch per process.  `python -m pytest -m gpu`."""
+solve and a gel transient to 1e-10 as well (issue 4's bound for every case).  The CPU reference
+of each case runs in a subprocess (tests/gpu_cases.py), since Taichi holds one arch per process.  `python -m pytest -m gpu`."""
 import os
 import subprocess
 import sys
@@ -19,8 +19,8 @@ pytestmark = [pytest.mark.gpu,
 
 REPO = Path(__file__).resolve().parents[1]
 SPECS = ["taichi:cuda", "warp:cuda"]
-TOL = {"shell_svk": 1e-10, "shell_neo_hookean": 1e-10, "gel_coupled": 1e-10, "scordelis": 1e-8,
-       "gel_transient": 1e-8}
+TOL = {"shell_svk": 1e-10, "shell_neo_hookean": 1e-10, "gel_coupled": 1e-10, "scordelis": 1e-10,
+       "gel_transient": 1e-10}
 
 
 def _cpu_reference(case, spec, tmp_path):

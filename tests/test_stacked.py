@@ -8,6 +8,7 @@ from gelkernels.materials import Gel
 from gelkernels.nurbs.geometry import rectangle
 from gelkernels.stacked import StackedGelModel
 from gelkernels.units import J_PER_MOL
+from solvers.linear import DirectSolver
 from solvers.transient import solve_transient
 
 GEL = Gel(0.1, 0.1, diffusivity=0.05)
@@ -25,11 +26,13 @@ def test_stack_matches_members_solved_one_by_one(backend):
     params = [(0.0, 0.0), (-200.0, 0.3), (-400.0, -0.2)]
     stack = StackedGelModel([_member(backend, *p) for p in params])
     kw = dict(t_end=400.0, output_times=[200.0, 400.0], dt0=50.0, dt_max=50.0)
-    res = solve_transient(stack, **kw)
+    linear = DirectSolver(threads=2)          # the members' blocks factorised in threads
+    res = solve_transient(stack, linear_solver=linear, **kw)
     assert res.completed and res.failed_steps == 0
+    assert linear.stats["blocks"] == len(params)
     assert len(res.step_log) == 8
     for k, p in enumerate(params):
-        one = solve_transient(_member(backend, *p), **kw)
+        one = solve_transient(_member(backend, *p), linear_solver=DirectSolver(threads=1), **kw)
         assert [s[:2] for s in one.step_log] == [s[:2] for s in res.step_log]
         for zs, zo, ps, po in zip(res.states, one.states, res.phi, one.phi):
             zk, pk = stack.split(zs)[k], stack.split(ps)[k]
