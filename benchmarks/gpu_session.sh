@@ -8,6 +8,7 @@
 # on the four backends side by side, Newton split, seed 9.1 and stacked batches on Taichi.
 # Every step has its own time limit so that one call stays inside the device's 10 minutes.
 export PYTHONPATH=/tmp/site:$PWD GELSHELL_TAICHI_LOG=error PYTHONUNBUFFERED=1
+export TI_DEVICE_MEMORY_FRACTION=0.4   # Taichi CUDA: room for 512^2 meshes and 64-member stacks
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 REPO=$PWD
 LOG="$OUT/log_$1.txt"

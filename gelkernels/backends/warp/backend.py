@@ -47,7 +47,8 @@ class WarpBackend:
         arr.zero_()
 
     def numpy(self, arr):
-        return arr.numpy().copy()  # on the CPU .numpy() is a view of the device buffer
+        out = arr.numpy()          # a host copy of a CUDA array; on the CPU a view of the buffer
+        return out if self._wdev.is_cuda else out.copy()
 
     def shell_kernel(self, law):
         if law not in self._shell:
