@@ -37,7 +37,7 @@ taichi)
     gpu_tests taichi 150
     cd benchmarks
     step 45 python3 gpu_ceilings.py
-    step 180 python3 bench_assembly.py --configs taichi:cpu:2 warp:cpu taichi:cuda warp:cuda \
+    step 240 python3 bench_assembly.py --configs taichi:cpu:2 warp:cpu taichi:cuda warp:cuda \
         --sizes 20 64 128 256 512 --cpu-max 256 --repeats 3 --tag _gpu
     step 75 python3 bench_batches.py --modes stacked:taichi:cuda --sizes 1 8 64 --tag _gpu_taichi
     step 75 python3 bench_seed_forward.py --configs taichi:cpu taichi:cuda --tag _gpu_taichi
