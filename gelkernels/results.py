@@ -179,23 +179,26 @@ class ResultsWriter:
         res.resize(n + rows.shape[0], axis=0)
         res[n:] = rows
 
-    def static_result(self, res):
-        """Write a StaticResult (all converged load steps) or a ContinuationResult (arc-length
-        steps; their corrector iteration counts stand for the Newton logs) and flush."""
+    def static_step(self, res, k=-1):
+        """Append step k of a StaticResult or a ContinuationResult (arc-length steps: their
+        corrector iteration counts stand for the Newton logs) and flush: called after each
+        converged step, so an interrupted static run keeps the steps it finished."""
         f = self.f
-        logs = getattr(res, "logs", None) or [None] * len(res.load_factors)
-        for k, (lf, x, reac, log) in enumerate(zip(res.load_factors, res.states, res.reactions, logs)):
-            if log is not None:
-                self._newton(log)
-            else:
-                _grow(f["steps/newton_offset"], f["newton/residual"].shape[0])
-            _grow(f["outputs/load_factor"], lf)
-            _grow(f["outputs/step"], k)
-            _grow(f["outputs/x"], x)
-            _grow(f["outputs/reactions"], reac)
-            _grow(f["steps/load_factor"], lf)
-            _grow(f["steps/wall_s"], time.perf_counter() - self.t0)
-            _grow(f["steps/newton_iterations"], log.iterations if log is not None else res.iterations[k])
+        k = k % len(res.load_factors)
+        logs = getattr(res, "logs", None)
+        log = logs[k] if logs else None
+        if log is not None:
+            self._newton(log)
+        else:
+            _grow(f["steps/newton_offset"], f["newton/residual"].shape[0])
+        lf = res.load_factors[k]
+        _grow(f["outputs/load_factor"], lf)
+        _grow(f["outputs/step"], k)
+        _grow(f["outputs/x"], res.states[k])
+        _grow(f["outputs/reactions"], res.reactions[k])
+        _grow(f["steps/load_factor"], lf)
+        _grow(f["steps/wall_s"], time.perf_counter() - self.t0)
+        _grow(f["steps/newton_iterations"], log.iterations if log is not None else res.iterations[k])
         f.flush()
 
     def finish(self, completed, message=""):

@@ -113,12 +113,14 @@ def _affine(model, x, lf, want_K):
     return r, q, K
 
 
-def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direct", log_fn=None):
+def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direct", log_fn=None,
+                    on_step=None):
     """Follow the equilibrium path of a load-controlled model from lf = 0 by arc-length steps.
 
     Ends (completed) when `stop(model, x, lf)` returns True, when lf passes `lf_max`, or after
     `options.max_steps` steps; gives up (completed False, with the message) when Delta l falls
-    below dl_min.  Prescribed displacements must be zero (load control only)."""
+    below dl_min.  Prescribed displacements must be zero (load control only).  `on_step(res)`
+    is called after each converged step (res holds it last)."""
     opt = options if isinstance(options, ContinuationOptions) else ContinuationOptions(**options)
     _, vals = model.constraints.prescribed()
     if np.any(vals != 0.0):
@@ -155,6 +157,8 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
         res.reactions.append(model.reactions(R))
         res.arc_lengths.append(dl)
         res.iterations.append(its)
+        if on_step is not None:
+            on_step(res)
         if log_fn:
             log_fn(f"arc-length step {len(res.load_factors)}: lf = {lf:.6g}, dl = {dl:.3g}, {its} iterations")
         if (stop is not None and stop(model, x, lf)) or (lf_max is not None and lf >= lf_max):

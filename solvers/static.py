@@ -46,11 +46,13 @@ def _attempt(model, x, lf, linear, opts, log_fn):
 
 
 def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None,
-                 max_cuts=8, log_fn=None, raise_on_failure=True):
+                 max_cuts=8, log_fn=None, raise_on_failure=True, on_step=None):
     """Follow the load factors (increasing sequence ending at the full load) by Newton.
 
     Returns a StaticResult; on failure after `max_cuts` halvings raises NewtonFailure with the
-    partial result attached as `.result` (or returns it if raise_on_failure is False)."""
+    partial result attached as `.result` (or returns it if raise_on_failure is False).
+    `on_step(res)` is called after each converged step (res holds it last), e.g. to write
+    results incrementally."""
     lfs = np.asarray(load_factors, dtype=float)
     if lfs.ndim != 1 or lfs.size == 0 or not np.all(np.isfinite(lfs)):
         raise ValueError("load_factors must be a non-empty 1-D sequence of finite numbers")
@@ -87,6 +89,8 @@ def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None
         res.states.append(x.copy())
         res.reactions.append(model.reactions(R))
         res.logs.append(log)
+        if on_step is not None:
+            on_step(res)
         if log_fn:
             log_fn(f"lf = {lf:.4g}: converged in {log.iterations} iterations, residuals "
                    + " ".join(f"{v:.1e}" for v in log.residuals))

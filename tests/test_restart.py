@@ -15,7 +15,7 @@ from gelkernels.results import Results
 from gelkernels.scenario import build_model, load_scenario, transient_arguments
 from solvers.transient import solve_transient
 
-from .scenario_util import ROOT, SMALL, load_dict, write
+from .scenario_util import EXAMPLES, ROOT, SMALL, load_dict, write
 
 
 def test_start_state_continues_bitwise():
@@ -107,3 +107,35 @@ def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra):
     with Results(cut) as b:
         assert b.n_steps == total and b.completed
     print(f"{spec}: killed after {done} of {total} steps")
+
+
+def test_killed_static_run_keeps_its_finished_steps(tmp_path):
+    """A shell_static run writes each converged load step as it is found: killed with SIGKILL
+    after a few steps, its file holds exactly the states solve_static finds at those load
+    factors (warp:cpu)."""
+    from solvers.static import solve_static
+
+    d = load_dict(EXAMPLES / "scordelis_lo.toml")
+    d["load_steps"] = {"load_factors": [float(v) for v in np.linspace(2e-5, 8e-3, 400)]}
+    scen = write(d, tmp_path / "roof.toml")
+    cut = tmp_path / "cut.h5"
+    p = subprocess.Popen(_cli("run", str(scen), "--results", str(cut), "--backend", "warp:cpu", "--quiet",
+                              "--no-figures"), env=ENV, cwd=tmp_path,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while _steps(cut) < 5 and p.poll() is None and time.monotonic() - t0 < 240:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert p.returncode == -signal.SIGKILL
+    with Results(cut) as c:
+        done = c.n_steps
+        assert not c.completed and 5 <= done < 400
+        lfs = c.steps()["load_factor"]
+        assert c.n_outputs == done and np.array_equal(c.load_factors, lfs)
+        xs = [c.x(k) for k in range(done)]
+    assert np.array_equal(lfs, d["load_steps"]["load_factors"][:done])
+    m = build_model(load_scenario(str(scen)), backend="warp:cpu")
+    ref = solve_static(m, lfs)
+    for x, xr in zip(xs, ref.states):
+        assert np.abs(x - xr).max() <= 1e-12 * np.abs(xr).max()

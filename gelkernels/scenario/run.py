@@ -120,8 +120,7 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
         if isinstance(scn, GelScenario):
             res, n_steps = _run_transient(scn, model, linear, writer, start, quiet)
         else:
-            res = _run_static(scn, model, linear)
-            writer.static_result(res)
+            res = _run_static(scn, model, linear, writer.static_step)
             n_steps = len(res.load_factors)
         writer.finish(res.completed, res.message)
         finished = True
@@ -145,20 +144,21 @@ def run(scenario, backend=None, device=None, results=None, restart=False, quiet=
     return out
 
 
-def _run_static(scn, model, linear):
-    """Load steps (solve_static) or, with [continuation], arc-length steps to lf_max (F6)."""
+def _run_static(scn, model, linear, on_step):
+    """Load steps (solve_static) or, with [continuation], arc-length steps to lf_max (F6); each
+    converged step goes to on_step(res) as it is found."""
     if scn.continuation is None:
         from solvers.static import solve_static
 
         lsp = scn.load_steps
         return solve_static(model, lsp.load_factors, linear, newton_options(scn), lsp.max_cuts,
-                            raise_on_failure=False)
+                            raise_on_failure=False, on_step=on_step)
     from solvers.continuation import ContinuationOptions, solve_arclength
 
     c = scn.continuation
     opts = ContinuationOptions(c.arc_length, c.constraint, psi=c.psi, target_iterations=c.target_iterations,
                                max_steps=c.max_steps)
-    return solve_arclength(model, opts, lf_max=c.lf_max, linear_solver=linear)
+    return solve_arclength(model, opts, lf_max=c.lf_max, linear_solver=linear, on_step=on_step)
 
 
 def default_figures(scn):
