@@ -78,7 +78,7 @@ def worker(args):
         m.residual(z, DT, True)          # compiles the kernels on the first mesh
         first_s = time.perf_counter() - t0
         times = {"assembly": [], "reduce": [], "solve": []}
-        linear = make_linear_solver("direct")
+        linear = make_linear_solver(args.linear)
         wrap(m, "residual", times["assembly"])
         wrap(red, "matrix", times["reduce"])
         wrap(linear, "solve", times["solve"])
@@ -87,13 +87,15 @@ def worker(args):
         _, log = newton_solve(m, trial, DT, linear, NewtonOptions(rtol=1e-9))
         wall = time.perf_counter() - t0
         med = {k: statistics.median(v) for k, v in times.items() if v}
-        rows.append({"n": n, "unknowns": int(red.n), "nnz_full": int(m.disc.pattern.nnz),
+        krylov = linear.stats.get("krylov_iterations")
+        rows.append({"n": n, "unknowns": int(red.n), "nnz_full": int(m.disc.pattern.nnz), "linear": args.linear,
+                     "krylov_iterations": krylov,
                      "build_s": build_s, "first_assembly_s": first_s, "newton_iterations": log.iterations,
                      "newton_wall_s": wall, **{f"median_{k}_s": v for k, v in med.items()},
                      "all": times})
         print(f"{args.backend} n {n:4d} unknowns {red.n:8d}: {log.iterations} it, assembly "
-              f"{med['assembly']:.3f} s, reduce {med['reduce']:.3f} s, solve {med['solve']:.3f} s",
-              flush=True)
+              f"{med['assembly']:.3f} s, reduce {med['reduce']:.3f} s, solve {med['solve']:.3f} s"
+              + (f" ({args.linear}, Krylov iterations {krylov})" if krylov else f" ({args.linear})"), flush=True)
         del m
     Path(args.out).write_text(json.dumps({"backend": args.backend, "results": rows}))
 
@@ -102,6 +104,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--configs", nargs="+", default=["taichi:cpu", "warp:cpu"])
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 100])
+    ap.add_argument("--linear", choices=["direct", "amg"], default="direct",
+                    help="linear solver: direct (SuperLU) or amg (pyamg SA + GMRES), both on the CPU")
     ap.add_argument("--tag", default="")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--backend", help=argparse.SUPPRESS)
@@ -111,9 +115,12 @@ def main():
         worker(args)
         return
     meta = header(benchmark="newton_split")
-    configs = [run_worker(__file__, spec, ["--backend", spec, "--sizes", *args.sizes]) for spec in args.configs]
+    configs = [run_worker(__file__, spec, ["--backend", spec, "--sizes", *args.sizes, "--linear", args.linear])
+               for spec in args.configs]
     payload = dict(meta, problem={"geometry": "square sheet 10 x 10 x 1 mm, seed gel, 9.1 conditions",
-                                  "degree": 2, "dt_s": DT, "linear_solver": "direct (SuperLU, CPU)"},
+                                  "degree": 2, "dt_s": DT,
+                                  "linear_solver": {"direct": "direct (SuperLU, CPU)",
+                                                    "amg": "amg (pyamg SA + GMRES, CPU)"}[args.linear]},
                    configs=configs)
     print("written", write_results("newton_split" + args.tag, payload))
 

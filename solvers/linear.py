@@ -251,17 +251,23 @@ def make_linear_solver(name="direct", **kw):
 
 
 def rigid_body_modes(x, reduced):
-    """Six rigid-body modes (3 translations, 3 rotations about the centroid) restricted to the
-    free dofs of `reduced` (ties map onto their master)."""
-    x = np.asarray(x).reshape(-1, 3)
+    """Near-nullspace of the tangent restricted to the free dofs of `reduced` (ties map onto
+    their master): six rigid-body modes (3 translations, 3 rotations about the centroid) of the
+    control points x (n_cp, 3); for a gel state (n_cp, 4) the same six on the x components and a
+    seventh, a uniform chemical potential (the diffusion operator's nullspace, F7)."""
+    z = np.asarray(x)
+    gel = z.ndim == 2 and z.shape[1] == 4
+    x = z[:, :3] if gel else z.reshape(-1, 3)
     c = x - x.mean(axis=0)
-    n = x.shape[0]
-    B = np.zeros((3 * n, 6))
-    for k in range(3):
-        B[k::3, k] = 1.0
+    n, nb = x.shape[0], 4 if gel else 3
+    B = np.zeros((n, nb, 7 if gel else 6))
     e = np.eye(3)
     for k in range(3):
-        B[:, 3 + k] = np.cross(e[k], c).ravel()
-    Br = np.zeros((reduced.n, 6))
+        B[:, k, k] = 1.0
+        B[:, :3, 3 + k] = np.cross(e[k], c)
+    if gel:
+        B[:, 3, 6] = 1.0
+    B = B.reshape(n * nb, -1)
+    Br = np.zeros((reduced.n, B.shape[1]))
     Br[reduced.free_red] = B[reduced.free_full]
     return Br

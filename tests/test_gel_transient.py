@@ -95,3 +95,27 @@ def test_effective_shear_modulus_of_swollen_sheet(backend):
     F = res.reactions[-1].reshape(-1, 3)[m._side("u1"), 0].sum()
     expected = G * phi ** (1 / 3) * (lam - lam ** -2) * W * T
     assert abs(F / expected - 1) <= 1e-8
+
+
+def test_amg_krylov_agrees_with_the_direct_solver(backend):
+    """The coupled (x, mu) Newton systems solved by AMG-preconditioned GMRES (seven-mode
+    near-nullspace: rigid-body modes on x, uniform mu) give the direct solver's transient to
+    1e-8, on the same time steps, in few Krylov iterations per solve."""
+    from solvers.linear import AMGKrylovSolver
+
+    def sheet():
+        m = _sheet(backend)
+        m.fix("u0", "x")
+        m.fix("v0", "y")
+        return m
+
+    kw = dict(t_end=300.0, output_times=[100.0, 300.0], dt0=50.0, dt_max=50.0)
+    amg = AMGKrylovSolver(rtol=1e-12)
+    a = solve_transient(sheet(), linear_solver="direct", **kw)
+    b = solve_transient(sheet(), linear_solver=amg, **kw)
+    assert a.completed and b.completed
+    assert [s[:2] for s in a.step_log] == [s[:2] for s in b.step_log]
+    for za, zb in zip(a.states, b.states):
+        assert np.abs(za[:, :3] - zb[:, :3]).max() <= 1e-8 * np.abs(za[:, :3]).max()
+        assert np.abs(za[:, 3] - zb[:, 3]).max() <= 1e-8 * np.abs(za[:, 3]).max()
+    assert 0 < max(amg.stats["krylov_iterations"]) <= 60
