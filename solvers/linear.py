@@ -107,12 +107,15 @@ class DirectSolver:
 
 def _scaled_rows(K, d, lo, hi):
     """Rows lo:hi of the CSR matrix K, scaled to D^-1/2 K D^-1/2 (d = diag^-1/2), as a square
-    block: rows lo:hi of a block-diagonal K hold no entry outside columns lo:hi."""
+    block without its explicit zeros: rows lo:hi of a block-diagonal K hold no entry outside
+    columns lo:hi."""
     p0, p1 = K.indptr[lo], K.indptr[hi]
     indptr, cols = K.indptr[lo:hi + 1] - p0, K.indices[p0:p1] - lo
     rows = np.repeat(np.arange(hi - lo), np.diff(indptr))
     data = K.data[p0:p1] * d[lo:hi][rows] * d[lo:hi][cols]
-    return sp.csr_matrix((data, cols, indptr), shape=(hi - lo, hi - lo))
+    A = sp.csr_matrix((data, cols, indptr), shape=(hi - lo, hi - lo))
+    A.eliminate_zeros()      # the fixed pattern's exact zeros (e.g. flat-sheet couplings) would
+    return A                 # be factorised as entries: half the time on a flat gel sheet
 
 
 def _factor_solve(A, rhs, where=""):
