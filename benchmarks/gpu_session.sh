@@ -35,6 +35,17 @@ taichi)
     step 30 python3 gpu_ceilings.py
     step 50 python3 bench_newton_split.py --configs taichi:cuda --sizes 50 100 --tag _gpu
     ;;
+taichi-short)     # when little device time is left: the tests and the two main figures
+    python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .wa/*.whl
+    nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv
+    lscpu | grep "Model name\|^CPU(s)"
+    gpu_tests taichi 100
+    cd benchmarks
+    step 110 python3 bench_assembly.py --configs taichi:cpu:2 taichi:cuda \
+        --sizes 64 128 256 512 --cpu-max 256 --repeats 2 --tag _gpu_taichi
+    step 80 python3 bench_batches.py --modes stacked:taichi:cuda --sizes 1 8 64 --tag _gpu_taichi
+    step 40 python3 bench_seed_forward.py --configs taichi:cuda --repeats 2 --tag _gpu
+    ;;
 warp)
     cp .wc/warp.part.ab /tmp/ && cat /tmp/warp.part.a? > /tmp/w.tar.xz && sha256sum /tmp/w.tar.xz
     mkdir -p /tmp/site && xz -T0 -dc /tmp/w.tar.xz | tar x -C /tmp/site
