@@ -49,7 +49,7 @@ class DirectSolver:
     def __init__(self, threads=None):
         if threads is not None and (int(threads) != threads or threads < 1):
             raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
-        self.threads = int(threads) if threads is not None else len(os.sched_getaffinity(0))
+        self.threads = int(threads) if threads is not None else _cpu_count()
         self.stats = {"solves": 0, "blocks": 1}
         self._pattern = None      # (indptr, indices, permutation or None, chunk bounds)
         self._pool = None
@@ -103,6 +103,12 @@ class DirectSolver:
         self.stats["blocks"] = len(bounds) - 1
         self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds)
         return perm, bounds
+
+
+def _cpu_count():
+    """CPUs this process may run on (its affinity where the OS has one, else os.cpu_count())."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity else (os.cpu_count() or 1)
 
 
 def _scaled_rows(K, d, lo, hi):
