@@ -20,12 +20,15 @@ gpu_tests() {
     timeout "$2" python3 -m pytest -q -s -m gpu -k "$1" -p no:cacheprovider tests/test_gpu.py 2>&1 \
         | grep -v "^Warp\|Module" | tail -40
 }
-{
-case "$1" in
-taichi)
+install_taichi() {   # the wheels of .wa (Taichi, pytest, pyamg), then the card and the host
     python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .wa/*.whl
     nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv
     lscpu | grep "Model name\|^CPU(s)"
+}
+{
+case "$1" in
+taichi)
+    install_taichi
     gpu_tests taichi 120
     cd benchmarks
     step 150 python3 bench_assembly.py --configs taichi:cpu:2 taichi:cuda \
@@ -36,9 +39,7 @@ taichi)
     step 50 python3 bench_newton_split.py --configs taichi:cuda --sizes 50 100 --tag _gpu
     ;;
 taichi-short)     # when little device time is left: the tests and the two main figures
-    python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .wa/*.whl
-    nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv
-    lscpu | grep "Model name\|^CPU(s)"
+    install_taichi
     gpu_tests taichi 100
     cd benchmarks
     step 110 python3 bench_assembly.py --configs taichi:cpu:2 taichi:cuda \

@@ -179,12 +179,12 @@ class ResultsWriter:
         res.resize(n + rows.shape[0], axis=0)
         res[n:] = rows
 
-    def static_step(self, res, k=-1):
-        """Append step k of a StaticResult or a ContinuationResult (arc-length steps: their
-        corrector iteration counts stand for the Newton logs) and flush: called after each
+    def static_step(self, res):
+        """Append the last step of a StaticResult or a ContinuationResult (arc-length steps:
+        their corrector iteration counts stand for the Newton logs) and flush: called after each
         converged step, so an interrupted static run keeps the steps it finished."""
         f = self.f
-        k = k % len(res.load_factors)
+        k = len(res.load_factors) - 1
         logs = getattr(res, "logs", None)
         log = logs[k] if logs else None
         if log is not None:

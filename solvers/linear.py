@@ -62,9 +62,10 @@ class DirectSolver:
         d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))   # zero blocks (multipliers) unscaled
         self.stats["solves"] += 1
         perm, bounds = self._blocks(K)
-        rhs = (d if np.ndim(b) == 1 else d[:, None]) * b   # one or several right-hand sides
+        dc = d if np.ndim(b) == 1 else d[:, None]           # one or several right-hand sides
+        rhs = dc * b
         if perm is not None:
-            K, rhs, d = K[perm][:, perm], rhs[perm], d[perm]
+            K, rhs, d, dc = K[perm][:, perm], rhs[perm], d[perm], dc[perm]
 
         def block(lo_hi):
             lo, hi = lo_hi
@@ -77,7 +78,7 @@ class DirectSolver:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="superlu")
             y = np.concatenate(list(self._pool.map(block, zip(bounds[:-1], bounds[1:]))))
-        x = (d if np.ndim(b) == 1 else d[:, None]) * y
+        x = dc * y
         if perm is not None:
             x[perm] = x.copy()
         if not np.all(np.isfinite(x)):

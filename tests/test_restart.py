@@ -52,6 +52,17 @@ def _steps(path):
         return 0      # not created yet, or not yet in SWMR mode
 
 
+def _kill_after(cmd, path, n_steps, cwd):
+    """Start the CLI command, SIGKILL it once its results file holds n_steps finished steps."""
+    p = subprocess.Popen(cmd, env=ENV, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while _steps(path) < n_steps and p.poll() is None and time.monotonic() - t0 < 240:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert p.returncode == -signal.SIGKILL
+
+
 @pytest.mark.parametrize("spec, extra", [("warp:cpu", []), ("taichi:cpu", ["--threads", "1"])],
                          ids=["warp-cpu", "taichi-cpu-1thread"])
 def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra):
@@ -64,14 +75,7 @@ def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra):
     with Results(ref) as a:
         total = a.n_steps
     assert total > 100
-    p = subprocess.Popen(_cli("run", scen, "--results", str(cut), *base), env=ENV, cwd=tmp_path,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    t0 = time.monotonic()
-    while _steps(cut) < 30 and p.poll() is None and time.monotonic() - t0 < 240:
-        time.sleep(0.02)
-    p.send_signal(signal.SIGKILL)
-    p.wait()
-    assert p.returncode == -signal.SIGKILL
+    _kill_after(_cli("run", scen, "--results", str(cut), *base), cut, 30, tmp_path)
     with Results(cut) as c, Results(ref) as a:      # a killed SWMR writer leaves a readable file
         done = c.n_steps
         assert not c.completed and 30 <= done < total
@@ -119,15 +123,8 @@ def test_killed_static_run_keeps_its_finished_steps(tmp_path):
     d["load_steps"] = {"load_factors": [float(v) for v in np.linspace(2e-5, 8e-3, 400)]}
     scen = write(d, tmp_path / "roof.toml")
     cut = tmp_path / "cut.h5"
-    p = subprocess.Popen(_cli("run", str(scen), "--results", str(cut), "--backend", "warp:cpu", "--quiet",
-                              "--no-figures"), env=ENV, cwd=tmp_path,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    t0 = time.monotonic()
-    while _steps(cut) < 5 and p.poll() is None and time.monotonic() - t0 < 240:
-        time.sleep(0.02)
-    p.send_signal(signal.SIGKILL)
-    p.wait()
-    assert p.returncode == -signal.SIGKILL
+    _kill_after(_cli("run", str(scen), "--results", str(cut), "--backend", "warp:cpu", "--quiet", "--no-figures"),
+                cut, 5, tmp_path)
     with Results(cut) as c:
         done = c.n_steps
         assert not c.completed and 5 <= done < 400
