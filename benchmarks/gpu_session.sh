@@ -9,10 +9,10 @@
 #   taichi-more  (carries .wb)  keep Warp's first part in /tmp; seed 9.1 end to end on taichi:cuda
 #                               and taichi:cpu (cold and warm kernel cache; taichi:cuda also
 #                               atomic); measured ceilings
-#                               (CuPy); Newton split on taichi:cuda
+#                               (CuPy); Newton split on taichi:cuda; seed 9.1 profiled (cProfile)
 #   warp         (carries .wc)  join and unpack Warp; Warp's gpu tests; assembly warp:cpu vs
 #                               warp:cuda (and atomic); stacked batches on warp:cuda; seed 9.1 on
-#                               warp:cuda (deterministic and atomic)
+#                               warp:cuda (deterministic and atomic); seed 9.1 profiled on warp:cuda
 #   taichi-short (carries .wa)  when little device time is left: the tests and two main figures
 # Every step has its own time limit, so each call stays well inside the device's 10 minutes.
 # Run from the repository root (or a snapshot of it): bash benchmarks/gpu_session.sh STAGE.
@@ -55,6 +55,7 @@ taichi-more)
         --tag _gpu_taichi_atomic
     step 40 python3 gpu_ceilings.py
     step 60 python3 bench_newton_split.py --configs taichi:cuda --sizes 50 100 --tag _gpu
+    step 90 python3 profile_seed.py --config taichi:cuda --tag _gpu
     ;;
 taichi-short)
     install_taichi
@@ -77,6 +78,7 @@ warp)
     step 80 python3 bench_seed_forward.py --configs warp:cuda --repeats 3 --tag _gpu_warp
     GELSHELL_ASSEMBLY=atomic step 50 python3 bench_seed_forward.py --configs warp:cuda --repeats 2 \
         --tag _gpu_warp_atomic
+    step 60 python3 profile_seed.py --config warp:cuda --tag _gpu
     ;;
 esac
 } 2>&1 | tee "$LOG"
