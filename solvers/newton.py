@@ -56,6 +56,7 @@ class NewtonLog:
     steps: list = field(default_factory=list)
     converged: bool = False
     message: str = ""
+    tangent_reassemblies: int = 0   # tangents assembled after an expected convergence did not come
 
     @property
     def iterations(self):
@@ -87,6 +88,23 @@ def _converged(r, r_prev, du, moved, zabs, fields, scales, opt):
             continue                     # the field's own round-off floor (module docstring)
         at_roundoff = (du_f <= opt.utol * np.abs(moved[m]).max(initial=0.0) or state_roundoff or stalled)
         if not (rf <= 1e-4 * scale and at_roundoff):
+            return False
+    return True
+
+
+def _expect_convergence(r, r_prev, it, fields, scales, opt):
+    """Whether the residual after the update now taken is expected to pass the rtol test:
+    quadratic convergence from the last reduction predicts ||r_next|| ~ ||r|| rho^2 with
+    rho = ||r|| / ||r_prev|| per field.  The residual is then assembled without its tangent
+    (the tangent at a converged state is never used); a wrong guess costs one more assembly
+    with the tangent, never a different iterate."""
+    if it == 0:
+        return False
+    for (_, m, floor), scale in zip(fields, scales):
+        rf, rp = np.linalg.norm(r[m]), np.linalg.norm(r_prev[m])
+        if rp == 0.0 or rf > 0.1 * rp:
+            return False
+        if rf * (rf / rp) ** 2 > 0.1 * max(opt.rtol * scale, opt.atol, floor):
             return False
     return True
 
@@ -167,6 +185,10 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
             return x, log
         if it == opt.max_iter:
             break
+        if K is None:   # convergence was expected here and not reached: the tangent after all
+            R, K = model.residual(x, t, True)
+            r = red.vector(R)
+            log.tangent_reassemblies += 1
         try:
             du = linear.solve(red.matrix(K), -r, near_nullspace=model.near_nullspace(x)
                               if linear.needs_near_nullspace else None)
@@ -178,7 +200,7 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
         x += alpha * dfull
         du = alpha * du
         moved += du
-        R, K = model.residual(x, t, True)
+        R, K = model.residual(x, t, not _expect_convergence(r, r_prev, it, fields, scales, opt))
         r_prev, r = r, red.vector(R)
         rnorm = np.linalg.norm(r)
         du_inf = float(np.abs(du).max()) if du.size else 0.0
