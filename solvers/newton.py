@@ -57,6 +57,7 @@ class NewtonLog:
     converged: bool = False
     message: str = ""
     tangent_reassemblies: int = 0   # tangents assembled after an expected convergence did not come
+    residual: np.ndarray = None     # the full residual at the returned state (reactions, influx)
 
     @property
     def iterations(self):
@@ -182,6 +183,7 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
         zabs[red.free_red] = np.abs(x.reshape(-1)[red.free_full])
         if _converged(r, r_prev, du, moved, zabs, fields, scales, opt):
             log.converged = True
+            log.residual = R
             return x, log
         if it == opt.max_iter:
             break

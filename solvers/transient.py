@@ -202,7 +202,7 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
                 res.message = f"gave up at t = {t:g} s: dt below dt_min = {dt_min:g} s ({exc})"
                 return res
             continue
-        R, _ = model.residual(trial, t + step, False)
+        R = log.residual
         if rtol is not None:
             # error per unit step: the local errors of the steps sum to at most rtol by t_end
             err = (_bdf2_error(step, model.history(), phi_n, past_phi, past_dt) * t_end / step
