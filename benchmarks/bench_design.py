@@ -3,7 +3,8 @@
 gradient: the cost of one adjoint gradient of the dome's objective with 10, 100 and 1000
 coefficients of G(r) on the same mesh, against one forward Newton solve of its steady state
 (re-converged after a small design change: the solve a design iteration does); median of
-`--repeats`.
+`--repeats`, in wall time and in the CPU time of this process (all its threads: less sensitive
+to other work sharing the cores, which a busy machine's wall times are not).
 thickness: the dome designed at t/R = 0.02, 0.01, 0.005 (n_coeffs 100): RMS distance to the
 sphere and the difference between the designed G(r) and the metric reference.
 
@@ -43,20 +44,23 @@ def gradient_cost(spec, sizes, repeats):
         _, dJdx = d.objective.value_and_gradient(x)
         dJdz = np.zeros_like(st.z)
         dJdz[:nn, :3] = dJdx
-        grad_t, newton_t, its = [], [], []
+        grad_t, newton_t, grad_c, newton_c, its = [], [], [], [], []
         for k in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             sens = equilibrium_sensitivity(m, st.z, st.t, dJdz, d.linear)
             sens.field_gradient("shear_modulus", d.fields["shear_modulus"], d.points)
             grad_t.append(time.perf_counter() - t0)
+            grad_c.append(time.process_time() - c0)
             table = d.table(c * (1 + 1e-3 * (-1) ** k))
             m.assembler.set_parameters(table)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             _, log = newton_solve(m, m.apply_prescribed(st.z.copy(), st.t), st.t, d.linear, NewtonOptions(rtol=1e-12))
             newton_t.append(time.perf_counter() - t0)
+            newton_c.append(time.process_time() - c0)
             its.append(log.iterations)
             m.assembler.set_parameters(d.table(c))
         rows.append({"n_coeffs": n, "gradient_s": statistics.median(grad_t), "newton_s": statistics.median(newton_t),
+                     "gradient_cpu_s": statistics.median(grad_c), "newton_cpu_s": statistics.median(newton_c),
                      "newton_iterations": statistics.median(its), "dofs": int(4 * nn)})
         print(rows[-1], flush=True)
     return rows
@@ -85,7 +89,7 @@ def main():
     ap.add_argument("--backend", default="taichi:cpu")
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 1000])
     ap.add_argument("--thicknesses", type=float, nargs="+", default=[0.2, 0.1, 0.05])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=9)
     a = ap.parse_args()
     if a.what == "gradient":
         rows = gradient_cost(a.backend, a.sizes, a.repeats)
