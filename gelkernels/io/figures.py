@@ -122,37 +122,33 @@ def plot_shape(results, path, field=None, outputs=None, samples=(31, 31)):
     return path
 
 
-def force_displacement(r, point=None, component=None):
-    """(displacement at the monitor point, total reaction of the supports, time or load factor)
-    per output: the reaction is the sum over constrained dofs of that component of the residual,
-    i.e. of the forces the supports exert on the shell (F6)."""
-    mon = r.scenario["output"]["monitor"]
-    point = point or mon["point"]
-    c = "xyz".index(component or mon["component"])
-    block = 4 if r.is_gel else 3
-    X0 = r.surface().evaluate(np.array([point[0]]), np.array([point[1]]))[0]
-    disp, force = [], []
-    for i in range(r.n_outputs):
-        disp.append(r.surface(i).evaluate(np.array([point[0]]), np.array([point[1]]))[0, c] - X0[c])
-        force.append(r.reactions(i).reshape(-1, block)[:, c].sum())
+def force_displacement(r):
+    """(displacement at the monitor point, support reaction, time or load factor) per output:
+    the monitor the run recorded ([output].monitor, /outputs/monitor): the component of the
+    displacement at the point, and of the forces the supports exert on the shell (the residual
+    at the constrained dofs) summed over the monitored supports, or over all of them (F6)."""
+    mon = r.monitor()
+    if mon is None:
+        raise ValueError(f"force_displacement: {r.path} has no monitor (written before results format 3; "
+                         "rerun the scenario)")
     par = r.times if r.is_gel else r.load_factors
-    return np.array(disp), np.array(force), np.asarray(par)
+    return mon[0], mon[1], np.asarray(par)
 
 
-def plot_force_displacement(results, path, point=None, component=None):
-    """Support reaction against the displacement of a monitor point, and both against time
+def plot_force_displacement(results, path):
+    """Support reaction against the displacement of the monitor point, and both against time
     (gel) or load factor (static)."""
     from .results import Results
 
     plt = _plt()
     with Results(results) if isinstance(results, (str, os.PathLike)) else _nullctx(results) as r:
-        d, f, par = force_displacement(r, point, component)
-        comp = component or r.scenario["output"]["monitor"]["component"]
+        d, f, par = force_displacement(r)
+        comp = r.scenario["output"]["monitor"]["component"]
         xlab = "time [s]" if r.is_gel else "load factor"
         name = r.name
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
     ax[0].plot(d, f, "o-")
-    ax[0].set(xlabel=f"displacement u_{comp} at the monitor point [mm]", ylabel=f"total support reaction F_{comp} [N]")
+    ax[0].set(xlabel=f"displacement u_{comp} at the monitor point [mm]", ylabel=f"support reaction F_{comp} [N]")
     ax[1].plot(par, f, "o-", label=f"F_{comp} [N]")
     ax2 = ax[1].twinx()
     ax2.plot(par, d, "s--", c="C1", label=f"u_{comp} [mm]")

@@ -8,9 +8,15 @@ Layout (docs/scenarios.md has the full table):
     /mesh             degree, knots_u, knots_v, weights, X (initial control points), uv (E, G, 2)
                       quadrature points, wq (E, G) their parametric weights, material (E, G, 7)
                       the material per quadrature point (fields, issue 13); attrs thickness,
-                      dry_thickness, lambda0, material_slots (JSON: column of each parameter)
+                      dry_thickness, lambda0, material_slots (JSON: column of each parameter);
+                      a multi-patch model (attr n_patches, format 3) has degree_k, knots_u_k,
+                      knots_v_k, weights_k and map_k (the patch's control points among the
+                      merged nodes) per patch k instead of the first four, and X holds the
+                      merged nodes, then zero rows for the coupling multipliers
     /outputs          time or load_factor (n,), x (n, n_cp, 3), mu (n, n_cp), phi (n, E, G),
-                      reactions (n, ndof), step (n,) index of the step that produced each output
+                      reactions (n, ndof), step (n,) index of the step that produced each output,
+                      monitor (n, 2) the monitored displacement [mm] and support reaction [N]
+                      ([output].monitor; format 3)
     /steps            t, dt, dt_next, newton_iterations, failed_steps, influx, wall_s, newton_offset
     /newton           residual (m, 1 + n_fields): total and per-field free-dof residual norms of
                       every iteration of every accepted step (rows newton_offset[k] ...)
@@ -56,7 +62,7 @@ MATERIAL_SLOTS = {"modulus": PRM_MOD, "aux": PRM_AUX, "chi": PRM_CHI, "RT": PRM_
                   "dry_thickness": PRM_TD, "diffusivity": PRM_DIFF}
 
 FORMAT = "gelkernels-results"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 _MSG = 4096
 _CHECKED = dict(fletcher32=True)
 
@@ -168,9 +174,12 @@ class ResultsWriter:
     its finished steps and outputs first (restart).  `threads`: the Taichi CPU threads in effect
     (0 or None: all cores), recorded because restarts are bitwise only with the same value.
     `atomic`: write a temporary file next to `path` and move it into place once the first step
-    is written (module docstring).  Use as a context manager or call close()."""
+    is written (module docstring).  `monitor(x, reactions) -> (displacement, reaction)`, when
+    given, is evaluated at every output (/outputs/monitor).  Use as a context manager or call
+    close()."""
 
-    def __init__(self, path, scenario, model, linear_solver, threads=None, resume=None, atomic=False):
+    def __init__(self, path, scenario, model, linear_solver, threads=None, resume=None, atomic=False,
+                 monitor=None):
         self.target = os.fspath(path)
         self.path = temp_path(self.target) if atomic else self.target
         self.placed = not atomic
@@ -178,6 +187,7 @@ class ResultsWriter:
         self.n_written = 0     # finished steps in the file
         self.f = None
         self.d = {}            # open datasets by path (see _Group)
+        self.monitor = monitor
         try:
             self._create(scenario, model, linear_solver, threads, resume)
         except OSError as exc:
@@ -189,6 +199,7 @@ class ResultsWriter:
             raise ResultsWriteError(self.target, exc, 0, placed=not atomic) from None
 
     def _create(self, scenario, model, linear_solver, threads, resume):
+        monitor = self.monitor
         self.gel = scenario["kind"] == "gel_transient"
         self.t0 = time.perf_counter()
         self.slot = 0          # checkpoint slot written next
@@ -205,13 +216,22 @@ class ResultsWriter:
                        backend=info["backend"], device=info["device"],
                        threads=int(threads or 0) if info["backend"] == "taichi" else 0, linear_solver=linear_solver,
                        units=json.dumps(UNIT_TABLE), created=datetime.now(timezone.utc).isoformat())
-        s = model.surface
         mg = _Group(f.create_group("mesh"), self.d)
-        mg["degree"] = np.array([s.p, s.q])
-        mg["knots_u"], mg["knots_v"], mg["weights"] = s.U, s.V, s.W
+        ngauss = _ngauss(scenario)
+        if model.surface is None:            # a multi-patch model (model/multipatch.py)
+            mg.attrs["n_patches"] = len(model.surfaces)
+            for k, s in enumerate(model.surfaces):
+                mg[f"degree_{k}"] = np.array([s.p, s.q])
+                mg[f"knots_u_{k}"], mg[f"knots_v_{k}"], mg[f"weights_{k}"] = s.U, s.V, s.W
+                mg[f"map_{k}"] = np.asarray(model.layout.maps[k], dtype=np.int64)
+            mg["uv"] = np.concatenate([element_basis(s, ngauss).uv for s in model.surfaces])
+        else:
+            s = model.surface
+            mg["degree"] = np.array([s.p, s.q])
+            mg["knots_u"], mg["knots_v"], mg["weights"] = s.U, s.V, s.W
+            mg["uv"] = element_basis(s, ngauss).uv
         mg["X"] = d.X
         mg["wq"] = d.wq
-        mg["uv"] = element_basis(s, _ngauss(scenario)).uv
         mg["material"] = np.asarray(model.material_table, dtype="f8")    # (E, G, NPRM): fields per point
         mg.attrs["material_slots"] = json.dumps(MATERIAL_SLOTS)
         mg.attrs.update(thickness=model.section.thickness, dry_thickness=model.section.dry_thickness,
@@ -222,6 +242,8 @@ class ResultsWriter:
         og.create_dataset("step", (0,), maxshape=(None,), dtype="i8", chunks=(256,), **_CHECKED)
         og.create_dataset("x", (0, n_cp, 3), maxshape=(None, n_cp, 3), dtype="f8", chunks=(1, n_cp, 3), **_CHECKED)
         og.create_dataset("reactions", (0, ndof), maxshape=(None, ndof), dtype="f8", chunks=(1, ndof), **_CHECKED)
+        if monitor is not None:
+            og.create_dataset("monitor", (0, 2), maxshape=(None, 2), dtype="f8", chunks=(256, 2), **_CHECKED)
         sg = _Group(f.create_group("steps"), self.d)
         names = ["t", "dt", "dt_next", "influx", "wall_s"] if self.gel else ["load_factor", "wall_s"]
         for n in names:
@@ -319,11 +341,16 @@ class ResultsWriter:
             _grow(d["outputs/mu"], s.z[:, 3])
             _grow(d["outputs/phi"], s.phi_n)
             _grow(d["outputs/reactions"], rec.reactions)
+            self._monitor(s.z, rec.reactions)
         for name, v in (("t", s.t), ("dt", rec.step), ("dt_next", s.dt), ("influx", s.influx),
                         ("wall_s", time.perf_counter() - self.t0), ("failed_steps", s.failed_steps),
                         ("newton_iterations", rec.newton.iterations)):    # last: marks the step finished
             _grow(d[f"steps/{name}"], v)
         f.flush()
+
+    def _monitor(self, x, reactions):
+        if self.monitor is not None:
+            _grow(self.d["outputs/monitor"], np.asarray(self.monitor(x, reactions), dtype="f8"))
 
     def _newton(self, log):
         res = self.d["newton/residual"]
@@ -354,6 +381,7 @@ class ResultsWriter:
         _grow(d["outputs/step"], k)
         _grow(d["outputs/x"], res.states[k])
         _grow(d["outputs/reactions"], res.reactions[k])
+        self._monitor(res.states[k], res.reactions[k])
         _grow(d["steps/load_factor"], lf)
         _grow(d["steps/wall_s"], time.perf_counter() - self.t0)
         _grow(d["steps/newton_iterations"], log.iterations if log is not None else res.iterations[k])
@@ -588,15 +616,45 @@ class Results:
         slots = json.loads(self.f["mesh"].attrs["material_slots"])
         return {name: table[..., k] for name, k in slots.items()}
 
+    @property
+    def n_patches(self):
+        """Patches of the sheet: 1, or the count of a multi-patch model (format 3)."""
+        return int(self.f["mesh"].attrs.get("n_patches", 1))
+
     def surface(self, i=None):
-        """The NurbsSurface of the initial configuration (i None) or of output i."""
+        """The NurbsSurface of the initial configuration (i None) or of output i (single-patch
+        runs; surfaces(i) for every patch)."""
+        if self.n_patches > 1 or "degree" not in self.f["mesh"]:
+            raise ValueError(f"{self.path}: a multi-patch run ({self.n_patches} patches) has per-patch surfaces only "
+                             "(Results.surfaces); VTU/XDMF export and the profile, shape and field figures take "
+                             "single-patch runs")
+        return self.surfaces(i)[0]
+
+    def surfaces(self, i=None):
+        """The NurbsSurface of every patch at the initial configuration (i None) or output i."""
         from gelkernels.nurbs.surface import NurbsSurface
 
         m, _ = self.mesh()
         X = m["X"] if i is None else self.x(i)
-        nu, nv = m["weights"].shape
-        return NurbsSurface(int(m["degree"][0]), int(m["degree"][1]), m["knots_u"], m["knots_v"],
-                            X.reshape(nu, nv, 3), m["weights"])
+        if "degree" in m:
+            keys, maps = [("degree", "knots_u", "knots_v", "weights")], [None]
+        else:
+            keys = [tuple(f"{n}_{k}" for n in ("degree", "knots_u", "knots_v", "weights")) for k in range(self.n_patches)]
+            maps = [m[f"map_{k}"] for k in range(self.n_patches)]
+        out = []
+        for (deg, ku, kv, w), mp in zip(keys, maps):
+            nu, nv = m[w].shape
+            P = (X if mp is None else X[mp]).reshape(nu, nv, 3)
+            out.append(NurbsSurface(int(m[deg][0]), int(m[deg][1]), m[ku], m[kv], P, m[w]))
+        return out
+
+    def monitor(self):
+        """(displacement [mm], support reaction [N]) per output of [output].monitor, or None for
+        a file written before format 3."""
+        if "monitor" not in self.f["outputs"]:
+            return None
+        mon = self._read("outputs/monitor")
+        return mon[:, 0], mon[:, 1]
 
     def _slot(self):
         n = self.n_steps

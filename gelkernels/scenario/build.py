@@ -8,55 +8,39 @@ import numpy as np
 
 from gelkernels.model.materials import Section
 
-from .schema import (Clamp, Fix, FixNodes, FixPole, GelScenario, PoleConstraint, RigidDiaphragm, ShellScenario,
-                     SolventContact, Symmetry, load_scenario)
-from .surface import build_field, build_material, build_surface, initial_phi0, length_scale
+from .schema import (Clamp, Fix, FixNodes, FixPole, GelScenario, PoleConstraint, Prescribe, RigidDiaphragm,
+                     ShellScenario, SolventContact, Symmetry, load_scenario)
+from .surface import (build_field, build_material, build_surface, build_surfaces, initial_phi0, is_multi_patch,
+                      length_scale)
 
 
 def build_model(scenario, backend=None, device=None, threads=None):
     """GelModel (gel_transient, gel_design) or ShellModel (shell_static) of a scenario, with
     its material fields ([fields], ShellModel.set_material_fields), its boundary conditions
-    applied in file order and its loads (F6, F8); a disk (gel_design) is a one-patch
-    MultiPatchGelModel with its centre merged into one node (docs/multipatch.md).
-    backend/device/threads override the scenario's [backend] table; the backend is initialised
-    here."""
-    from gelkernels.model.gel import GelModel
-    from gelkernels.model.multipatch import MultiPatchGelModel
-    from gelkernels.model.shell import ShellModel
-
+    applied in file order and its loads (F6, F8); a disk or a 'patches' sheet is a
+    MultiPatchGelModel / MultiPatchModel, a disk's centre and seam merged into single nodes
+    (docs/multipatch.md).  backend/device/threads override the scenario's [backend] table; the
+    backend is initialised here."""
     scn = load_scenario(scenario)
     be = scn.backend
     backend = backend or be.name
     device = device or be.device
     threads = threads or be.threads
-    surf = build_surface(scn)
-    ngauss = tuple(scn.mesh.ngauss) if scn.mesh.ngauss else None
-    lam = length_scale(scn)
-    disk = scn.geometry.type == "disk"
-    if disk:
-        gs = scn.gel
-        m = MultiPatchGelModel([surf], build_material(scn), scn.section.thickness * lam, phi0=initial_phi0(scn),
-                               mu0=gs.mu0, t_d=gs.t_d, n_thickness=scn.section.n_thickness or 5, backend=backend,
-                               device=device, ngauss=ngauss, threads=threads)
-    elif not isinstance(scn, ShellScenario):
-        gs = scn.gel
-        m = GelModel(surf, build_material(scn), scn.section.thickness * lam, phi0=gs.phi0, mu0=gs.mu0, t_d=gs.t_d, mu_i=gs.mu_i,
-                     n_thickness=scn.section.n_thickness or 5, backend=backend, device=device,
-                     ngauss=ngauss, threads=threads)
-    else:
-        m = ShellModel(surf, build_material(scn), Section(scn.section.thickness, scn.section.n_thickness or 3),
-                       backend=backend, device=device, ngauss=ngauss, threads=threads)
+    m = _make_model(scn, backend, device, threads)
     fields = {name: build_field(spec, f"fields.{name}") for name, spec in scn.fields.given().items()}
     if fields:
         m.set_material_fields(fields)
+    multi = is_multi_patch(scn)
     for b in scn.bc:
-        side = (0, b.side) if disk and hasattr(b, "side") else getattr(b, "side", None)
+        side = (b.patch or 0, b.side) if multi and getattr(b, "side", None) else getattr(b, "side", None)
         if isinstance(b, Fix):
             m.fix(side, b.components, b.layer, b.value)
         elif isinstance(b, PoleConstraint):
             m.pole_constraint(side, b.normal)
         elif isinstance(b, FixPole):
             _fix_pole(m, side, b)
+        elif isinstance(b, Prescribe):
+            _prescribe(m, b, multi)
         elif isinstance(b, FixNodes):
             m.fix_nodes(b.nodes, b.components, b.value)
         elif isinstance(b, Clamp):
@@ -81,9 +65,57 @@ def build_model(scenario, backend=None, device=None, threads=None):
             m.add_body_force(ld.body_force)
     else:
         for pr in ld.pressure:
-            m.add_pressure(pr.value, elements=None if pr.sides is None else side_elements(surf, pr.sides, pr.rows),
+            m.add_pressure(pr.value, elements=_pressure_elements(m, pr),
                            history=None if pr.history is None else (pr.history.times, pr.history.values))
     return m
+
+
+def _make_model(scn, backend, device, threads):
+    """The model class of the scenario's kind and sheet, before BCs and loads (F3-F5)."""
+    from gelkernels.model.gel import GelModel
+    from gelkernels.model.multipatch import MultiPatchGelModel, MultiPatchModel
+    from gelkernels.model.shell import ShellModel
+
+    ngauss = tuple(scn.mesh.ngauss) if scn.mesh.ngauss else None
+    lam = length_scale(scn)
+    common = dict(backend=backend, device=device, ngauss=ngauss, threads=threads)
+    g = scn.geometry
+    multi = {} if g.type != "patches" else dict(merge_tol=g.merge_tol, coupling=g.coupling, penalty=g.penalty)
+    if isinstance(scn, ShellScenario):
+        section = Section(scn.section.thickness, scn.section.n_thickness or 3)
+        if is_multi_patch(scn):
+            return MultiPatchModel(build_surfaces(scn), build_material(scn), section, **common, **multi)
+        return ShellModel(build_surface(scn), build_material(scn), section, **common)
+    gs = scn.gel
+    if is_multi_patch(scn):
+        return MultiPatchGelModel(build_surfaces(scn), build_material(scn), scn.section.thickness * lam,
+                                  phi0=initial_phi0(scn), mu0=gs.mu0, t_d=gs.t_d,
+                                  n_thickness=scn.section.n_thickness or 5, **common, **multi)
+    return GelModel(build_surface(scn), build_material(scn), scn.section.thickness * lam, phi0=gs.phi0, mu0=gs.mu0,
+                    t_d=gs.t_d, mu_i=gs.mu_i, n_thickness=scn.section.n_thickness or 5, **common)
+
+
+def _pressure_elements(m, pr):
+    """Elements of a [[loads.pressure]] entry: those of its patches, of its rows along sides,
+    or None (every element; F6)."""
+    if pr.patches is not None:
+        return m.patch_elements(pr.patches)
+    if pr.sides is not None:
+        return side_elements(m.surface if m.surface is not None else m.surfaces[0], pr.sides, pr.rows)
+    return None
+
+
+def _prescribe(m, b, multi):
+    """[[bc]] type = "prescribe": the displacement history of a side's row, listed nodes, or
+    a collapsed side's centre and first ring (F8; GelModel.prescribe)."""
+    if b.pole is not None:
+        centre, ring = m.pole_nodes((b.patch or 0, b.pole))
+        nodes = np.append(ring, centre)
+    elif b.side is not None:
+        nodes = m._side((b.patch or 0, b.side) if multi else b.side, b.layer)
+    else:
+        nodes = b.nodes
+    m.prescribe(nodes, b.components, (b.history.times, b.history.values))
 
 
 def _fix_pole(m, side, b):
@@ -105,6 +137,31 @@ def side_elements(surface, sides, rows=1):
     eu, ev = np.divmod(np.arange(Eu * Ev), Ev)
     near = {"u0": eu < rows, "u1": eu >= Eu - rows, "v0": ev < rows, "v1": ev >= Ev - rows}
     return np.nonzero(np.logical_or.reduce([near[s] for s in sides]))[0]
+
+
+def monitor_function(scn, m):
+    """[output].monitor of a scenario on its model m: a function (state x, reactions R) ->
+    (displacement component at the monitor point [mm], that component of the support
+    reaction [N] summed over the monitored supports' control points, or over every control
+    point without `supports`); the reaction at a constrained dof is its residual entry (F6)."""
+    mon = scn.output.monitor
+    c = "xyz".index(mon.component)
+    multi = is_multi_patch(scn)
+    where = {"patch": mon.patch or 0} if multi else {}
+    u, v = (np.array([a]) for a in mon.point)
+    n_cp = m.n_cp if multi else m.disc.n_nodes
+    nodes = np.arange(n_cp)
+    if mon.supports is not None:
+        nodes = np.unique(np.concatenate([m._side((sup.patch or 0, sup.side) if multi else sup.side, layer)
+                                          for sup in mon.supports for layer in range(sup.layers)]))
+
+    def monitor(x, reactions):
+        """(u_c at the point, F_c over the supports) of state x and its reactions."""
+        x = np.asarray(x)
+        d = m.displacement_at(x[:, :3], u, v, **where)[0, c]
+        return float(d), float(np.asarray(reactions).reshape(-1, m.block)[nodes, c].sum())
+
+    return monitor
 
 
 def newton_options(scn):

@@ -11,6 +11,7 @@ import re
 MAX_DESCRIPTION = 10_000           # characters
 MAX_PATH = 1024                    # characters of [output].directory
 MAX_OUTPUTS = 10_000               # output times / load factors
+MAX_PATCHES = 1024                 # patches of a multi-patch sheet
 MAX_STEPS = 10_000_000             # lower bound on the time steps a run needs
 MAX_NESTING = 64                   # levels of TOML arrays/tables
 MAX_FILE_BYTES = 16 * 2 ** 20      # a scenario file
@@ -104,14 +105,15 @@ def size_estimate(scn):
     """Lower-bound estimates of a scenario's size: dict with n_cp, dofs, nnz, quadrature points,
     memory [bytes], results bytes per output, outputs and the fewest steps the run can take."""
     p, q = scn.mesh.degree
-    nu, nv = scn.mesh.elements
+    grids = ([pt.elements or scn.mesh.elements for pt in scn.geometry.patches] if scn.geometry.type == "patches"
+             else [scn.mesh.elements])
     gel = scn.kind == "gel_transient"
     block = 4 if scn.kind != "shell_static" else 3
-    n_cp = (nu + p) * (nv + q)
+    n_cp = sum((nu + p) * (nv + q) for nu, nv in grids)
     dofs = block * n_cp
     nnz = dofs * block * (2 * p + 1) * (2 * q + 1)
     gu, gv = scn.mesh.ngauss or (p + 1, q + 1)
-    n_qp = nu * nv * gu * gv
+    n_qp = sum(nu * nv for nu, nv in grids) * gu * gv
     nb = (p + 1) * (q + 1)
     # tangent values + indices (assembled, reduced, solver copy) and the per-point basis data
     memory = 3 * 12 * nnz + 8 * n_qp * (6 * nb + 20)

@@ -20,8 +20,9 @@ import os
 import time
 from dataclasses import dataclass, field
 
-from .build import build_model, newton_options, transient_arguments
+from .build import build_model, monitor_function, newton_options, transient_arguments
 from .schema import GelScenario, load_scenario
+from .surface import is_multi_patch
 
 
 class RestartError(ValueError):
@@ -156,7 +157,8 @@ def _run_locked(scn, path, backend, device, restart, quiet, figures, export, thr
     try:
         start = old.checkpoint() if old is not None else None
         done_before = old.n_steps if old is not None else 0
-        writer = ResultsWriter(path, scn.to_dict(), model, linear.name, threads, resume=old, atomic=True)
+        writer = ResultsWriter(path, scn.to_dict(), model, linear.name, threads, resume=old, atomic=True,
+                               monitor=monitor_function(scn, model))
     finally:
         if old is not None:
             old.close()
@@ -223,9 +225,12 @@ def _run_static(scn, model, linear, on_step):
 
 
 def default_figures(scn):
-    """Figures drawn after a run when [output].figures is not given (io.figures.DEFAULT_KINDS)."""
+    """Figures drawn after a run when [output].figures is not given (io.figures.DEFAULT_KINDS;
+    on a multi-patch sheet the force-displacement curve only)."""
     from gelkernels.io.figures import DEFAULT_KINDS
 
+    if is_multi_patch(scn):
+        return ["force_displacement"]
     return list(DEFAULT_KINDS["gel" if isinstance(scn, GelScenario) else "shell"])
 
 

@@ -107,13 +107,42 @@ class NurbsPatch(_GeometryBase):
 class Disk(_GeometryBase):
     """Flat full disk in the x-y plane centred at the origin: one patch with a collapsed centre
     (u circumferential, v radial; nurbs.geometry.disk_collapsed_centre), built as a one-patch
-    MultiPatchGelModel whose centre row is one node (docs/multipatch.md); gel_design only."""
+    MultiPatchGelModel (MultiPatchModel for a shell) whose centre row and seam are merged nodes
+    (docs/multipatch.md)."""
 
     type: Literal["disk"]
     radius: float = Field(gt=0, description="radius R [mm]")
 
 
-Geometry = Annotated[Union[Rectangle, ArchedStrip, CylindricalPanel, NurbsPatch, Disk], Field(discriminator="type")]
+# --------------------------------------------------------------------------- multi-patch sheets (issue 16)
+class PatchEntry(NurbsPatch):
+    """One patch of a multi-patch sheet: a NURBS patch as [geometry] type = "nurbs", with its
+    own element counts (degree-elevated to mesh.degree like a single patch)."""
+
+    elements: Optional[Annotated[list[Annotated[int, Field(ge=1, le=4096)]], Field(min_length=2, max_length=2)]] = Field(
+        default=None, description="elements [n_u, n_v] of this patch, each 1..4096 (default mesh.elements)")
+
+
+class Patches(_GeometryBase):
+    """Several NURBS patches joined at shared edges (gelkernels/model/multipatch.py,
+    docs/multipatch.md): coincident control points are merged (C0) and the C1 rows across every
+    interface and every C0 line inside a patch are coupled by Lagrange multipliers (or a
+    penalty).  Sides of boundary conditions and loads name their patch (`patch = k`)."""
+
+    type: Literal["patches"]
+    patches: Annotated[list[PatchEntry], Field(min_length=1, max_length=limits.MAX_PATCHES)] = Field(
+        description=f"the patches, 1..{limits.MAX_PATCHES}; patch k is the k-th entry")
+    coupling: Literal["lagrange", "penalty"] = Field(default="lagrange", description=(
+        "lagrange: exact C1 rows by multipliers; penalty: penalty x (modulus x thickness) x C^T C"))
+    penalty: float = Field(default=1.0e4, gt=0, description="penalty factor [-] (coupling = 'penalty')")
+    merge_tol: float = Field(default=1.0e-9, gt=0, description="distance [mm] below which control points merge")
+
+
+MULTI_PATCH = ("disk", "patches")      # geometry types built as multi-patch models
+
+
+Geometry = Annotated[Union[Rectangle, ArchedStrip, CylindricalPanel, NurbsPatch, Disk, Patches],
+                     Field(discriminator="type")]
 
 
 class Mesh(_Model):
@@ -277,7 +306,14 @@ class GelSettings(_Model):
 
 
 # --------------------------------------------------------------------------- boundary conditions
-class Fix(_Model):
+class _OnPatch(_Model):
+    """A condition on a side of one patch: `patch` names it on a multi-patch geometry."""
+
+    patch: Optional[int] = Field(default=None, ge=0, description=(
+        "patch of the side (geometry.type = 'patches'; default 0)"))
+
+
+class Fix(_OnPatch):
     """Fix (or prescribe) components of the `layer`-th control-point row of a side (F8)."""
 
     type: Literal["fix"]
@@ -299,14 +335,14 @@ class FixNodes(_Model):
         default=0.0, description="prescribed displacement [mm]")
 
 
-class Clamp(_Model):
+class Clamp(_OnPatch):
     """Clamped side: first two control-point rows fixed."""
 
     type: Literal["clamp"]
     side: Side
 
 
-class Symmetry(_Model):
+class Symmetry(_OnPatch):
     """Symmetry plane with normal `normal` through a side (zero slope across it)."""
 
     type: Literal["symmetry"]
@@ -314,7 +350,7 @@ class Symmetry(_Model):
     normal: Axis
 
 
-class RigidDiaphragm(_Model):
+class RigidDiaphragm(_OnPatch):
     """Rigid diaphragm: in-plane components of the side fixed, `normal` component free."""
 
     type: Literal["rigid_diaphragm"]
@@ -322,14 +358,14 @@ class RigidDiaphragm(_Model):
     normal: Axis
 
 
-class SolventContact(_Model):
+class SolventContact(_OnPatch):
     """Side in contact with the solvent: mu = mu_bar(t) on its control points (F8)."""
 
     type: Literal["solvent_contact"]
     side: Side
 
 
-class PoleConstraint(_Model):
+class PoleConstraint(_OnPatch):
     """Tie the `normal` component of the first ring of control points around a collapsed side
     (a disk's centre) to the centre node: the tangent plane at the pole stays normal to that
     axis (seed 9.4; docs/multipatch.md); disk geometry only."""
@@ -339,7 +375,7 @@ class PoleConstraint(_Model):
     normal: Axis = "z"
 
 
-class FixPole(_Model):
+class FixPole(_OnPatch):
     """Fix components of a collapsed side's centre node (`centre`) and of its first ring
     (`ring`); `no_spin` also fixes y of the ring node on the +x axis, so the sheet cannot turn
     about z; disk geometry only."""
@@ -351,9 +387,39 @@ class FixPole(_Model):
     no_spin: bool = Field(default=False, description="fix y of the first-ring node with the largest x")
 
 
-GelBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, SolventContact],
+class History(_Model):
+    """A function of the program time given at points: linear between them, held constant
+    outside them (a pressure factor, ShellModel.add_pressure; a prescribed displacement [mm],
+    GelModel.prescribe)."""
+
+    times: Annotated[list[float], Field(min_length=1, max_length=limits.MAX_OUTPUTS)] = Field(
+        description="strictly increasing times [s] (gel) or load factors (static)")
+    values: Annotated[list[float], Field(min_length=1, max_length=limits.MAX_OUTPUTS)] = Field(
+        description="the value at each time (a pressure factor [-], a displacement [mm])")
+
+
+# --------------------------------------------------------------------------- prescribed histories (issue 16)
+class Prescribe(_OnPatch):
+    """Prescribe components of control points as a function of time (F8; GelModel.prescribe;
+    their reactions are the support forces): the `layer`-th row of `side` (of `patch`), listed
+    `nodes`, or the centre node and first ring of a collapsed side `pole` (a disk's centre;
+    seed 9.4); exactly one of the three; gel_transient only."""
+
+    type: Literal["prescribe"]
+    side: Optional[Side] = None
+    layer: int = Field(default=0, ge=0, description="control-point row from the side, 0 = on it")
+    nodes: Optional[Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)]] = Field(
+        default=None, description="control points (flat index iu * nv + iv; single-patch geometry)")
+    pole: Optional[Side] = Field(default=None, description="a collapsed side: its centre node and first ring")
+    components: Components = "z"
+    history: History = Field(description="the displacement [mm] of every component over time [s]")
+
+
+GelBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, SolventContact, PoleConstraint, FixPole,
+                        Prescribe],
                   Field(discriminator="type")]
-ShellBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm], Field(discriminator="type")]
+ShellBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, PoleConstraint, FixPole],
+                    Field(discriminator="type")]
 DesignBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, PoleConstraint, FixPole],
                      Field(discriminator="type")]
 
@@ -381,16 +447,6 @@ class EdgeMomentSpec(_Model):
     moment: float = Field(description="moment per unit initial length [N mm/mm]")
 
 
-class History(_Model):
-    """A load factor as a function of the program time: linear between the points, held
-    constant outside them (ShellModel.add_pressure)."""
-
-    times: Annotated[list[float], Field(min_length=1, max_length=limits.MAX_OUTPUTS)] = Field(
-        description="strictly increasing times [s] (gel) or load factors (static)")
-    values: Annotated[list[float], Field(min_length=1, max_length=limits.MAX_OUTPUTS)] = Field(
-        description="factor at each time [-]")
-
-
 class PressureSpec(_Model):
     """Follower pressure on the current surface with its load stiffness (F6), on all elements
     or on the `rows` element rows next to each of `sides`, times an optional history."""
@@ -399,6 +455,8 @@ class PressureSpec(_Model):
     sides: Optional[Annotated[list[Side], Field(min_length=1, max_length=4)]] = Field(
         default=None, description="load only the element rows along these sides (default every element)")
     rows: int = Field(default=1, ge=1, description="element rows from each side")
+    patches: Optional[Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)]] = Field(
+        default=None, description="load only the elements of these patches (geometry.type = 'patches')")
     history: Optional[History] = Field(default=None, description="factor of the pressure over time "
                                                                 "(default constant)")
 
@@ -495,12 +553,24 @@ class Profile(_Model):
     at: float = Field(default=0.5, ge=0, le=1, description="the other parameter of the line, in [0, 1]")
 
 
+class SupportRows(_OnPatch):
+    """Control-point rows 0..layers-1 of a side (of `patch`): a support whose reaction is monitored."""
+
+    side: Side
+    layers: int = Field(default=1, ge=1, le=8, description="rows from the side, 1..8 (2 for a clamped side)")
+
+
 class Monitor(_Model):
-    """Monitor point and component of the force-displacement figure."""
+    """What a run monitors per output (the force-displacement figure, results /monitor): the
+    `component` of the displacement at a parameter point of a patch, and of the support
+    reaction summed over `supports` (default: over every constrained dof)."""
 
     point: Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=2, max_length=2)] = Field(
         default=[0.5, 0.5], description="parameter point (u, v) in [0, 1]^2 of the displacement")
     component: Axis = "z"
+    patch: Optional[int] = Field(default=None, ge=0, description="patch of the point (multi-patch; default 0)")
+    supports: Optional[Annotated[list[SupportRows], Field(min_length=1)]] = Field(
+        default=None, description="the supports whose reaction is summed (default every constrained dof)")
 
 
 FigureKind = Literal["profiles", "shape", "force_displacement", "fields"]
@@ -837,25 +907,124 @@ def _check_knots(U, p, name, errs):
     return True
 
 
+def _patch_net_problems(g, mesh_degree, label):
+    """Knot vectors, control net and weights of a NURBS patch `g` (at dotted path `label`)
+    against each other and the mesh degree; (field, message) pairs."""
+    errs = []
+    p, q = g.degree
+    ok = _check_knots(g.knots_u, p, f"{label}.knots_u", errs)
+    ok &= _check_knots(g.knots_v, q, f"{label}.knots_v", errs)
+    if ok:
+        nu, nv = len(g.knots_u) - p - 1, len(g.knots_v) - q - 1
+        shape = (len(g.control_points), {len(r) for r in g.control_points})
+        if shape != (nu, {nv}):
+            errs.append((f"{label}.control_points", f"net is {shape[0]} x {sorted(shape[1])}, allowed: "
+                                                    f"{nu} x {nv} (len(knots) - degree - 1)"))
+        if g.weights is not None and (len(g.weights), {len(r) for r in g.weights}) != (nu, {nv}):
+            errs.append((f"{label}.weights", f"allowed: a {nu} x {nv} array of weights > 0"))
+    for k, (dm, dg) in enumerate(zip(mesh_degree, g.degree)):
+        if dm < dg:
+            errs.append((f"mesh.degree.{k}", f"{dm} is below the patch degree {dg} (allowed: >= {dg})"))
+    return errs
+
+
+def _history_problems(h, label):
+    """A History table: one value per time, strictly increasing times; (field, message) pairs."""
+    if h is None or (len(h.times) == len(h.values) and all(b > a for a, b in zip(h.times, h.times[1:]))):
+        return []
+    return [(label, f"{len(h.times)} times and {len(h.values)} values (allowed: strictly increasing times, one "
+                    "value each)")]
+
+
+# --------------------------------------------------------------------------- multi-patch checks (issue 16)
+def _multi_patch_problems(s):
+    """The patch indices, node lists, targets and loads of a scenario against its geometry
+    (single patch, disk or 'patches'; docs/scenarios.md, "Multi-patch sheets"); (field,
+    message) pairs.  Collapsed sides are checked against the control net later."""
+    errs = []
+    g = s.geometry
+    n_patches = len(g.patches) if isinstance(g, Patches) else 1
+    multi = g.type in MULTI_PATCH
+    if isinstance(g, Patches):
+        for k, pt in enumerate(g.patches):
+            errs += _patch_net_problems(pt, s.mesh.degree, f"geometry.patches.{k}")
+        if isinstance(s, DesignScenario):
+            errs.append(("geometry.type", "'patches' is not available in gel_design scenarios (allowed there: "
+                                          "'rectangle', 'arched_strip', 'cylindrical_panel', 'nurbs', 'disk')"))
+
+    def patch_index(k, label):
+        if k is None:
+            return
+        if not isinstance(g, Patches):
+            errs.append((label, f"{k} on a single-patch geometry (allowed: only with geometry.type = 'patches')"))
+        elif k >= n_patches:
+            errs.append((label, f"patch {k} does not exist (allowed: 0..{n_patches - 1})"))
+
+    for k, b in enumerate(s.bc):
+        patch_index(getattr(b, "patch", None), f"bc.{k}.patch")
+        if isinstance(b, FixNodes) and multi:
+            errs.append((f"bc.{k}.type", f"'fix_nodes' on a {g.type} (its nodes are merged at shared points; allowed: "
+                                         "fix, clamp, symmetry, pole_constraint, fix_pole, prescribe with side or pole)"))
+        if isinstance(b, Prescribe):
+            given = [key for key in ("side", "nodes", "pole") if getattr(b, key) is not None]
+            if len(given) != 1:
+                errs.append((f"bc.{k}", f"a prescribe target: {', '.join(given) or 'none'} given (allowed: exactly one "
+                                        "of side, nodes, pole)"))
+            elif b.nodes is not None and multi:
+                errs.append((f"bc.{k}.nodes", f"node numbers on a {g.type} (they are merged; allowed: side or pole)"))
+            errs += _history_problems(b.history, f"bc.{k}.history")
+    if multi:
+        for key in ("point_force", "edge_force", "edge_moment"):
+            if getattr(s.loads, key):
+                errs.append((f"loads.{key}", f"not available on a {g.type} (a multi-patch model; allowed: "
+                                             "[[loads.pressure]])"))
+    for k, pr in enumerate(s.loads.pressure if isinstance(s.loads, GelLoads) else []):
+        if pr.patches is not None:
+            for j, q in enumerate(pr.patches):
+                patch_index(q, f"loads.pressure.{k}.patches.{j}")
+        if pr.sides is not None and isinstance(g, Patches):
+            errs.append((f"loads.pressure.{k}.sides", "element rows along sides on several patches (allowed here: "
+                                                      "patches = [...])"))
+    mon = s.output.monitor
+    patch_index(mon.patch, "output.monitor.patch")
+    for j, sup in enumerate(mon.supports or []):
+        patch_index(sup.patch, f"output.monitor.supports.{j}.patch")
+    if multi:
+        bad = sorted(set(s.output.figures or []) - {"force_displacement"})
+        if bad:
+            errs.append(("output.figures", f"{', '.join(bad)} of a {g.type} (allowed on multi-patch sheets: "
+                                           "force_displacement)"))
+        if s.output.export:
+            errs.append(("output.export", f"VTU/XDMF export of a {g.type} (allowed on multi-patch sheets: false)"))
+    return errs
+
+
+def _collapsed_side_problems(s, surfs):
+    """pole_constraint, fix_pole and prescribe pole targets name a side whose control points
+    coincide (a collapsed side: a disk's centre); (field, message) pairs."""
+    from gelkernels.nurbs.element_data import side_dofs
+
+    errs = []
+    for k, b in enumerate(s.bc):
+        side = b.side if isinstance(b, (PoleConstraint, FixPole)) else getattr(b, "pole", None) if isinstance(
+            b, Prescribe) else None
+        if side is None:
+            continue
+        sf = surfs[b.patch or 0]
+        P = np.asarray(sf.P, dtype=float).reshape(-1, 3)[np.asarray(side_dofs(sf, side, 0))]
+        if np.ptp(P, axis=0).max() > 1e-9 * max(np.abs(sf.P).max(), 1.0):
+            key = "pole" if isinstance(b, Prescribe) else "side"
+            errs.append((f"bc.{k}.{key}", f"side {side} of patch {b.patch or 0} is not collapsed to one point "
+                                          "(allowed: a collapsed side, e.g. v0 of a disk)"))
+    return errs
+
+
 def _cross_checks(s):
     """Checks that involve several fields; returns (field, message) pairs."""
     errs = []
     g = s.geometry
     if isinstance(g, NurbsPatch):
-        p, q = g.degree
-        ok = _check_knots(g.knots_u, p, "geometry.knots_u", errs)
-        ok &= _check_knots(g.knots_v, q, "geometry.knots_v", errs)
-        if ok:
-            nu, nv = len(g.knots_u) - p - 1, len(g.knots_v) - q - 1
-            shape = (len(g.control_points), {len(r) for r in g.control_points})
-            if shape != (nu, {nv}):
-                errs.append(("geometry.control_points", f"net is {shape[0]} x {sorted(shape[1])}, allowed: "
-                                                        f"{nu} x {nv} (len(knots) - degree - 1)"))
-            if g.weights is not None and (len(g.weights), {len(r) for r in g.weights}) != (nu, {nv}):
-                errs.append(("geometry.weights", f"allowed: a {nu} x {nv} array of weights > 0"))
-        for k, (dm, dg) in enumerate(zip(s.mesh.degree, g.degree)):
-            if dm < dg:
-                errs.append((f"mesh.degree.{k}", f"{dm} is below the patch degree {dg} (allowed: >= {dg})"))
+        errs += _patch_net_problems(g, s.mesh.degree, "geometry")
     if isinstance(s, GelScenario):
         tp = s.time
         outs = tp.output_times or [tp.t_end]
@@ -879,26 +1048,9 @@ def _cross_checks(s):
                                               "own Newton settings; allowed here: solver.linear)"))
         if s.solver.line_search:
             errs.append(("solver.line_search", "not used by gel_design (allowed here: solver.linear)"))
-    disk = isinstance(g, Disk)
-    if disk and not isinstance(s, DesignScenario):
-        errs.append(("geometry.type", "'disk' (a multi-patch model) is available in gel_design scenarios only "
-                                      "(allowed here: 'rectangle', 'arched_strip', 'cylindrical_panel', 'nurbs')"))
-    for k, b in enumerate(s.bc):
-        if isinstance(b, (PoleConstraint, FixPole)) and not disk:
-            errs.append((f"bc.{k}.type", f"{b.type!r} needs a collapsed centre (allowed: geometry.type = 'disk')"))
-        if isinstance(b, FixNodes) and disk:
-            errs.append((f"bc.{k}.type", "'fix_nodes' on a disk (its nodes are merged at the centre and the seam; "
-                                         "allowed: fix, clamp, symmetry, pole_constraint, fix_pole)"))
-    if disk:
-        for key in ("point_force", "edge_force", "edge_moment"):
-            if getattr(s.loads, key):
-                errs.append((f"loads.{key}", "not available on a disk (a multi-patch model; allowed: "
-                                             "[[loads.pressure]])"))
+    errs += _multi_patch_problems(s)
     for k, pr in enumerate(s.loads.pressure if isinstance(s.loads, GelLoads) else []):
-        h = pr.history
-        if h is not None and (len(h.times) != len(h.values) or any(b <= a for a, b in zip(h.times, h.times[1:]))):
-            errs.append((f"loads.pressure.{k}.history", f"{len(h.times)} times and {len(h.values)} values (allowed: "
-                                                        "strictly increasing times, one value each)"))
+        errs += _history_problems(pr.history, f"loads.pressure.{k}.history")
     for k, b in enumerate(s.bc):
         if isinstance(b, (Fix, FixNodes)) and isinstance(b.value, list) and len(b.value) != len(b.components):
             errs.append((f"bc.{k}.value", f"{len(b.value)} values for components {b.components!r} (allowed: "
@@ -910,20 +1062,24 @@ def _cross_checks(s):
     if errs:
         return errs
     # checks against the control net (numpy geometry only; no backend)
-    from .surface import build_surface
+    from .surface import build_surfaces
 
     try:
-        surf = build_surface(s)
+        surfs = build_surfaces(s)
     except ValueError as exc:
         return [("geometry", str(exc))]
+    surf = surfs[0]
     n_cp = surf.n_ctrl
     for k, b in enumerate(s.bc):
-        if isinstance(b, FixNodes) and max(b.nodes) >= n_cp:
-            errs.append((f"bc.{k}.nodes", f"node {max(b.nodes)} does not exist (allowed: 0..{n_cp - 1})"))
-        if isinstance(b, Fix):
-            across = surf.nu if b.side[0] == "u" else surf.nv
+        nodes = b.nodes if isinstance(b, (FixNodes, Prescribe)) and b.nodes is not None else None
+        if nodes is not None and max(nodes) >= n_cp:
+            errs.append((f"bc.{k}.nodes", f"node {max(nodes)} does not exist (allowed: 0..{n_cp - 1})"))
+        if isinstance(b, (Fix, Prescribe)) and b.side is not None:
+            sf = surfs[b.patch or 0]
+            across = sf.nu if b.side[0] == "u" else sf.nv
             if b.layer >= across:
                 errs.append((f"bc.{k}.layer", f"{b.layer} (allowed: 0..{across - 1} rows from side {b.side})"))
+    errs += _collapsed_side_problems(s, surfs)
     for k, f in enumerate(s.loads.point_force):
         if f.node >= n_cp:
             errs.append((f"loads.point_force.{k}.node", f"node {f.node} does not exist (allowed: 0..{n_cp - 1})"))
@@ -932,7 +1088,7 @@ def _cross_checks(s):
         across = [grid[0] if side[0] == "u" else grid[1] for side in pr.sides or []]
         if across and pr.rows > min(across):
             errs.append((f"loads.pressure.{k}.rows", f"{pr.rows} (allowed: 1..{min(across)} element rows)"))
-    return errs + _field_problems(s, surf)
+    return errs + _field_problems(s, surfs)
 
 
 def _label_free(exc, label):
@@ -941,20 +1097,22 @@ def _label_free(exc, label):
     return text[len(label) + 2:] if text.startswith(label + ": ") else text
 
 
-def _field_problems(s, surf):
+def _field_problems(s, surfs):
     """The [fields] tables and the design field against their parameters' admissible ranges
-    (fields.validate_field) and against the mesh (element counts, knots covering the parameter
-    domain or the radii); (field, message) pairs (docs/scenarios.md, "Material fields")."""
-    from gelkernels.model.fields import FIELD_PARAMETERS, ConstantField, quadrature_points, validate_field
+    (fields.validate_field) and against the mesh of the patches `surfs` (element counts, knots
+    covering the parameter domain or the radii); (field, message) pairs (docs/scenarios.md,
+    "Material fields")."""
+    from gelkernels.model.fields import FIELD_PARAMETERS, ConstantField, validate_field
 
-    from .surface import build_field, design_field
+    from .surface import build_field, design_field, sheet_quadrature_points
 
     errs, points = [], []
-    disk = isinstance(s.geometry, Disk)
+    disk = s.geometry.type in MULTI_PATCH
+    surf = surfs[0]
 
     def at_points(f):
         if not points:
-            points.append(quadrature_points(surf, tuple(s.mesh.ngauss) if s.mesh.ngauss else None))
+            points.append(sheet_quadrature_points(surfs, tuple(s.mesh.ngauss) if s.mesh.ngauss else None))
         f.evaluate(points[0])
 
     allowed = set(FIELD_PARAMETERS)
@@ -969,8 +1127,9 @@ def _field_problems(s, surf):
         try:
             f = build_field(spec, label)
             if disk and hasattr(f, "knots_u"):
-                raise ValueError(f"{label}: a disk's parameter domain is polar-singular (allowed kinds: constant, "
-                                 "element, radial, file)")
+                raise ValueError(f"{label}: a multi-patch sheet (a disk's polar-singular parameter domain, or "
+                                 "several patches) has no one parameter domain (allowed kinds: constant, element, "
+                                 "radial, file)")
             validate_field(label, f)
             if spec.kind != "constant":
                 at_points(f)

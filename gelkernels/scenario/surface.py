@@ -39,14 +39,53 @@ def build_surface(scn):
     if g.type == "disk":
         return disk_collapsed_centre(g.radius * lam, p=p, q=q, n_u=nx, n_v=ny)
     if g.type == "nurbs":
-        P = np.asarray(g.control_points, dtype=float) * lam
-        s = NurbsSurface(g.degree[0], g.degree[1], g.knots_u, g.knots_v, P, g.weights)
-        if p > s.p:
-            s.elevate_degree("u", p - s.p)
-        if q > s.q:
-            s.elevate_degree("v", q - s.q)
-        return s.refine(nx, ny)
+        return _nurbs_patch(g, m.degree, m.elements, lam)
+    if g.type == "patches":
+        raise ValueError("geometry.type = 'patches' has several surfaces (allowed here: build_surfaces)")
     raise TypeError(f"unknown geometry {type(g).__name__}")
+
+
+def _nurbs_patch(g, degree, elements, lam):
+    """A [geometry] / [[geometry.patches]] NURBS patch scaled by lam, elevated to `degree` and
+    refined to `elements` (F2)."""
+    p, q = degree
+    P = np.asarray(g.control_points, dtype=float) * lam
+    s = NurbsSurface(g.degree[0], g.degree[1], g.knots_u, g.knots_v, P, g.weights)
+    if p > s.p:
+        s.elevate_degree("u", p - s.p)
+    if q > s.q:
+        s.elevate_degree("v", q - s.q)
+    return s.refine(*elements)
+
+
+# --------------------------------------------------------------------------- multi-patch sheets (issue 16)
+def is_multi_patch(scn):
+    """Whether the scenario's sheet is built as a multi-patch model (a disk or 'patches';
+    docs/multipatch.md)."""
+    return scn.geometry.type in ("disk", "patches")
+
+
+def build_surfaces(scn):
+    """The refined patches of the scenario's sheet, patch k at index k: the patches of
+    geometry.type = 'patches' (each with its own elements, default mesh.elements), else the
+    one surface of build_surface (F2)."""
+    g = scn.geometry
+    if g.type != "patches":
+        return [build_surface(scn)]
+    lam = length_scale(scn)
+    return [_nurbs_patch(pt, scn.mesh.degree, pt.elements or scn.mesh.elements, lam) for pt in g.patches]
+
+
+def sheet_quadrature_points(surfaces, ngauss=None):
+    """Where material fields are evaluated on a sheet of one or several patches: the patch's
+    quadrature points, or the patches' points concatenated in patch order (parameters NaN, as
+    ShellModel.quadrature_points gives them on a multi-patch model)."""
+    from gelkernels.model.fields import QuadraturePoints, quadrature_points
+
+    if len(surfaces) == 1:
+        return quadrature_points(surfaces[0], ngauss)
+    X = np.concatenate([quadrature_points(s, ngauss).X for s in surfaces])
+    return QuadraturePoints(uv=np.full(X.shape[:2] + (2,), np.nan), X=X, n_elements=X.shape[0])
 
 
 def build_material(scn):
