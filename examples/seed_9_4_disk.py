@@ -1,6 +1,7 @@
 """Seed example 9.4: a clamped gel disk swelling from its edge while its centre is lifted.
 
-Disk R = 10 mm, T = 1 mm (dry; the initial state is swollen to phi0 = 0.999), seed gel
+The case is examples/scenarios/seed_9_4.toml (loaded here, with the centre's end displacement
+u set per run; `gelshell run` runs the file with u = 4 mm).  Disk R = 10 mm, T = 1 mm (dry; the initial state is swollen to phi0 = 0.999), seed gel
 parameters, one collapsed-centre patch of 16 x 16 quadratic elements (the exact circle's C0
 joins and the seam are coupled C1 by Lagrange multipliers; C1 is lost only at the centre).  The
 outer edge is clamped and touches the solvent (mu_bar(t), F8).  The vertical displacement of
@@ -18,27 +19,29 @@ import numpy as np
 from seed_common import example_parser
 from seed_disks import force_displacement_figure, run_disk
 
-from gelkernels.inverse.disk_problems import build_seed_9_4, seed_9_4_nodes
+from gelkernels.inverse.disk_problems import seed_9_4_scenario
+from gelkernels.scenario import build_model
 
 U_VALUES = (3.2, 3.6, 4.0)
 SHAPE_MIN = (20, 40, 50, 60)
 
 
-def build(backend, device, u_max, t_ramp=3600.0, n=16, radius=10.0):
-    """The 9.4 model (gelkernels.inverse.disk_problems.build_seed_9_4, also the inverse
-    problem); returns (model, centre node, clamped-edge nodes)."""
-    m = build_seed_9_4({"load.u": u_max}, backend=backend, device=device, n=n, t_ramp=t_ramp, radius=radius)
-    return (m, *seed_9_4_nodes(m))
+def build(backend, device, u_max, t_ramp=None, n=None, radius=None):
+    """The 9.4 model of examples/scenarios/seed_9_4.toml with the centre lifted to u_max [mm]
+    (gelkernels.inverse.disk_problems.seed_9_4_scenario, also the inverse problem; None keeps
+    the file's value); returns (scenario, model)."""
+    scn = seed_9_4_scenario({"load.u": u_max}, n=n, t_ramp=t_ramp, radius=radius)
+    return scn, build_model(scn, backend=backend, device=device)
 
 
 def main(argv=None):
     ap = example_parser(__doc__)
-    ap.add_argument("--n", type=int, default=16, help="elements per direction")
+    ap.add_argument("--n", type=int, default=None, help="elements per direction (default the scenario's 16)")
     a = ap.parse_args(argv)
     curves, rc = {}, 0
     for u in U_VALUES:
-        m, centre, edge = build(a.backend, a.device, u, n=a.n)
-        out, res = run_disk(m, f"seed_9_4_u{u:g}", 3600.0, [60.0 * t for t in SHAPE_MIN], edge, centre, a.out)
+        scn, m = build(a.backend, a.device, u, n=a.n)
+        out, res = run_disk(m, scn, f"seed_9_4_u{u:g}", [60.0 * t for t in SHAPE_MIN], a.out)
         curves[f"u = {u:g} mm"] = out["force_displacement"]
         F = np.array(out["force_displacement"]["F_B_N"])
         print(f"u = {u:g} mm: {out['steps']} steps, {out['failed_steps']} failed, {out['wall_s']:.1f} s; "

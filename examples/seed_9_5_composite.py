@@ -2,6 +2,7 @@
 of nine NURBS patches, swelling from its clamped outer edge under a lateral pressure on the
 inner disk.
 
+The case is examples/scenarios/seed_9_5.toml (loaded here; `gelshell run` runs the same file).
 Layout: three 120-degree sectors x (inner disk 0-5 mm with a collapsed centre, rings 5-8.5 mm
 and 8.5-12 mm): nine rational quadratic patches, each an exact Bezier patch refined into
 elements; interfaces merged (C0) and coupled C1 by Lagrange multipliers (docs/multipatch.md);
@@ -20,18 +21,18 @@ import numpy as np
 from seed_common import example_parser
 from seed_disks import force_displacement_figure, run_disk
 
-from gelkernels.inverse.disk_problems import DISK_95_Q, build_seed_9_5, seed_9_5_nodes
+from gelkernels.inverse.disk_problems import seed_9_5_scenario
+from gelkernels.scenario import build_model
 
 SHAPE_MIN = (30, 40, 50, 60)
-Q = DISK_95_Q
 
 
-def build(backend, device, q=Q, ramp=600.0, n_u=6, n_v=(4, 3, 3), n_sectors=3):
-    """The 9.5 model (gelkernels.inverse.disk_problems.build_seed_9_5, also the inverse
-    problem); returns (model, centre node, clamped-edge nodes)."""
-    m = build_seed_9_5({"load.q": q}, backend=backend, device=device, n_u=n_u, n_v=n_v,
-                       n_sectors=n_sectors, ramp=ramp)
-    return (m, *seed_9_5_nodes(m, n_sectors))
+def build(backend, device, q=None, ramp=None, n_u=None, n_v=None):
+    """The 9.5 model of examples/scenarios/seed_9_5.toml (gelkernels.inverse.disk_problems.
+    seed_9_5_scenario, also the inverse problem; None keeps the file's pressure q, ramp and
+    elements); returns (scenario, model)."""
+    scn = seed_9_5_scenario(None if q is None else {"load.q": q}, n_u=n_u, n_v=n_v, ramp=ramp)
+    return scn, build_model(scn, backend=backend, device=device)
 
 
 def pressure_resultant(m, z, t):
@@ -45,11 +46,12 @@ def pressure_resultant(m, z, t):
 def main(argv=None):
     ap = example_parser(__doc__)
     a = ap.parse_args(argv)
-    m, centre, edge = build(a.backend, a.device)
-    out, res = run_disk(m, "seed_9_5", 3600.0, [60.0 * t for t in SHAPE_MIN], edge, centre, a.out,
+    scn, m = build(a.backend, a.device)
+    out, res = run_disk(m, scn, "seed_9_5", [60.0 * t for t in SHAPE_MIN], a.out,
                         extra=lambda mm, rr: {"pressure_resultant_N": [pressure_resultant(mm, z, t)
                                                                        for t, z in zip(rr.times, rr.states)]})
-    force_displacement_figure({"q = 5e-3 N/mm^2": out["force_displacement"]},
+    q = abs(scn.loads.pressure[0].value)
+    force_displacement_figure({f"q = {q:g} N/mm^2": out["force_displacement"]},
                               f"{a.out}/seed_9_5_force_displacement.png")
     F = np.array(out["force_displacement"]["F_B_N"])
     print(f"9.5: {out['steps']} steps, {out['failed_steps']} failed, {out['wall_s']:.1f} s; u_A at 1 h "

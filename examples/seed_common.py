@@ -1,5 +1,6 @@
-"""Shared parts of the seed-paper examples 9.x: material, time program, profile figures,
-JSON summary.  Parameters as in the seed paper section 9, corrected by FORMULATION F9."""
+"""Shared parts of the seed-paper examples 9.x: the run of a shipped seed scenario
+(examples/scenarios/seed_9_*.toml: the model and its time program), profile figures, JSON
+summary.  Parameters as in the seed paper section 9, corrected by FORMULATION F9."""
 import json
 import os
 import time
@@ -9,10 +10,9 @@ from scipy.optimize import brentq
 
 from gelkernels.inverse.problems import seed_gel  # noqa: F401  (the seed-paper gel, section 9)
 from gelkernels.nurbs.element_data import element_basis
+from gelkernels.scenario import transient_arguments
 from gelkernels.units import J_PER_MOL
 from solvers.transient import solve_transient
-
-HOURS = (1, 2, 4, 5, 6)
 
 
 def example_parser(doc):
@@ -48,8 +48,9 @@ def quadrature_grid(m, z, phi):
     return grid, field
 
 
-def plot_deformed(m, res, path, hours=HOURS):
-    """Deformed sheet at the output times coloured by the polymer fraction phi (one colour scale)."""
+def plot_deformed(m, res, path, hours):
+    """Deformed sheet at the output times (`hours`) coloured by the polymer fraction phi (one
+    colour scale)."""
     import matplotlib.pyplot as plt
     from matplotlib import cm, colors
 
@@ -64,7 +65,7 @@ def plot_deformed(m, res, path, hours=HOURS):
                         antialiased=False, shade=False, rstride=1, cstride=1)
         c = g.reshape(-1, 3).mean(axis=0)
         ax.set(xlim=(c[0] - span / 2, c[0] + span / 2), ylim=(c[1] - span / 2, c[1] + span / 2),
-               zlim=(c[2] - span / 2, c[2] + span / 2), title=f"{h} h")
+               zlim=(c[2] - span / 2, c[2] + span / 2), title=f"{h:g} h")
         ax.set_box_aspect((1, 1, 1))
         ax.tick_params(labelsize=6)
     fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.92, wspace=0.0)
@@ -87,13 +88,17 @@ def steady_state(build, backend, device):
             "J_median": float(1 / np.median(phi)), "steps": len(res.step_log)}
 
 
-def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, build=None):
-    """Run 6 h with outputs at 1, 2, 4, 5, 6 h; write <name>.json, <name>_profiles.png and
-    <name>_shapes.png; with `build` (the example's model builder) also its steady state.
+def run_seed(m, scn, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, build=None):
+    """Run model m of scenario scn with the scenario's time program (6 h, outputs at 1, 2, 4,
+    5, 6 h for the seed cases); write <name>.json, <name>_profiles.png and <name>_shapes.png;
+    with `build` (the example's model builder) also its steady state.
 
     `extra(m, res)` may return more fields for the JSON.  Returns (exit code, TransientResult)."""
+    name = scn.name
+    kw = transient_arguments(scn)
+    hours = [t / 3600.0 for t in kw["output_times"]]
     t0 = time.perf_counter()
-    res = solve_transient(m, 6 * 3600.0, output_times=[h * 3600.0 for h in HOURS], dt0=5.0, dt_max=600.0)
+    res = solve_transient(m, **kw)
     wall = time.perf_counter() - t0
     os.makedirs(out_dir, exist_ok=True)
     phi_free = brentq(m.material.mu_free, 1e-6, 1 - 1e-9, xtol=1e-15)
@@ -109,11 +114,11 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, bui
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    for h, phi in zip(HOURS, res.phi):
+    for h, phi in zip(hours, res.phi):
         up, php = line_profile(m, phi, v_line)
-        out["profiles"][f"{h}h"] = {"u": up.tolist(), "phi": php.tolist()}
-        ax[0].plot(up, php, label=f"{h} h")
-        ax[1].plot(up, 1 / php, label=f"{h} h")
+        out["profiles"][f"{h:g}h"] = {"u": up.tolist(), "phi": php.tolist()}
+        ax[0].plot(up, php, label=f"{h:g} h")
+        ax[1].plot(up, 1 / php, label=f"{h:g} h")
     ax[0].axhline(phi_free, ls="--", c="k", lw=0.8, label="free-swelling equilibrium")
     ax[0].set(xlabel=xlabel, ylabel="polymer fraction phi")
     ax[1].set(xlabel=xlabel, ylabel="volume swelling ratio J = 1/phi")
@@ -122,7 +127,7 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, bui
     fig.savefig(os.path.join(out_dir, f"{name}_profiles.png"), dpi=110)
     plt.close(fig)
     if res.states:
-        plot_deformed(m, res, os.path.join(out_dir, f"{name}_shapes.png"))
+        plot_deformed(m, res, os.path.join(out_dir, f"{name}_shapes.png"), hours)
     if build is not None:
         out["steady_state"] = steady_state(build, m.backend.name, m.backend.device)
         ss = out["steady_state"]
@@ -133,6 +138,6 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, bui
     print(f"{name} on {res.info['backend']}:{res.info['device']}: {len(res.step_log)} steps, "
           f"{out['newton_total']} Newton iterations, {wall:.1f} s; completed={res.completed}")
     if res.phi:
-        print(f"phi at 6 h: min {res.phi[-1].min():.4f} max {res.phi[-1].max():.4f}; free-swelling "
+        print(f"phi at {hours[-1]:g} h: min {res.phi[-1].min():.4f} max {res.phi[-1].max():.4f}; free-swelling "
               f"equilibrium of this model {phi_free:.5f} (paper's value {paper['phi_eq']})")
     return (0 if res.completed else 1), res

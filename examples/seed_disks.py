@@ -1,35 +1,35 @@
 """Shared parts of the disk examples 9.4 and 9.5 (seed paper sections 9.4, 9.5): the
-transient run with frequent outputs, force-displacement data, deformed shapes coloured by
-phi, JSON summary."""
+transient run of a shipped disk scenario (examples/scenarios/seed_9_4.toml, seed_9_5.toml: the
+model, its time program and the monitored point and support), force-displacement data,
+deformed shapes coloured by phi, JSON summary."""
 import json
 import os
 import time
 
 import numpy as np
 
+from gelkernels.scenario.build import monitor_function, transient_arguments
 from solvers.transient import solve_transient
 
 
-def run_disk(m, name, t_end, shape_times, reaction_nodes, centre, out_dir, every=120.0,
-             extra=None, dt0=5.0, dt_max=60.0, figures=True, log_fn=None):
-    """Run to t_end [s] with outputs every `every` s and at `shape_times`; return
-    (summary dict, TransientResult).  The force-displacement curve is the vertical reaction
-    summed over `reaction_nodes` (support B) against the vertical displacement of node
-    `centre` (point A); the summary also carries the reaction at the prescribed centre dofs
-    (if any) and the global vertical balance of all reactions and loads."""
-    outs = sorted(set(np.round(np.arange(every, t_end + 1e-9, every), 9).tolist()) | set(shape_times))
+def run_disk(m, scn, name, shape_times, out_dir, extra=None, figures=True, log_fn=None):
+    """Run model m of scenario scn with the scenario's time program; return (summary dict,
+    TransientResult).  The force-displacement curve is the scenario's monitor
+    ([output].monitor: the vertical displacement of point A and the vertical reaction summed
+    over the supports B) at every output; the summary also carries the global vertical
+    balance of all reactions and loads.  Shapes are drawn at `shape_times` [s]."""
+    kw = transient_arguments(scn)
     t0 = time.perf_counter()
-    res = solve_transient(m, t_end, output_times=outs, dt0=dt0, dt_max=dt_max, log_fn=log_fn)
+    res = solve_transient(m, log_fn=log_fn, **kw)
     wall = time.perf_counter() - t0
-    b = m.block
-    Xc = m.disc.X[centre, 2]
+    monitor = monitor_function(scn, m)
     curve = {"t_s": [], "u_A_mm": [], "F_B_N": [], "F_all_supports_N": []}
     for t, z, reac in zip(res.times, res.states, res.reactions):
-        F = reac.reshape(-1, b)
+        u_a, f_b = monitor(z, reac)
         curve["t_s"].append(t)
-        curve["u_A_mm"].append(float(z[centre, 2] - Xc))
-        curve["F_B_N"].append(float(F[reaction_nodes, 2].sum()))
-        curve["F_all_supports_N"].append(float(F[:m.n_cp, 2].sum()))
+        curve["u_A_mm"].append(u_a)
+        curve["F_B_N"].append(f_b)
+        curve["F_all_supports_N"].append(float(reac.reshape(-1, m.block)[:m.n_cp, 2].sum()))
     out = {**res.info, "completed": res.completed, "message": res.message, "wall_s": wall,
            "failed_steps": res.failed_steps, "steps": len(res.step_log),
            "newton_total": int(sum(s[2] for s in res.step_log)),

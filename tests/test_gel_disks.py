@@ -97,12 +97,19 @@ def test_prescribe_rejects_bad_history(backend):
         m.apply_prescribed(z, 1.0)
 
 
+def _every(scn, every):
+    """The scenario with outputs every `every` seconds to t_end."""
+    from gelkernels.scenario import with_overrides
+
+    return with_overrides(scn, {"time.output_times": np.arange(every, scn.time.t_end + 1e-9, every).tolist()})
+
+
 def _run_94(backend, u, n, every, out_dir):
     import seed_9_4_disk
     from seed_disks import run_disk
 
-    m, centre, edge = seed_9_4_disk.build(backend, None, u, n=n)
-    out, res = run_disk(m, "t", 3600.0, [], edge, centre, str(out_dir), every=every, figures=False)
+    scn, m = seed_9_4_disk.build(backend, None, u, n=n)
+    out, res = run_disk(m, _every(scn, every), "t", [], str(out_dir), figures=False)
     return m, out, res
 
 
@@ -137,10 +144,9 @@ def _run_95(backend, coarse, out_dir):
     from seed_disks import run_disk
 
     kw = dict(n_u=3, n_v=(2, 2, 2)) if coarse else {}
-    m, centre, edge = s.build(backend, None, **kw)
-    out, res = run_disk(m, "t", 3600.0, [], edge, centre, str(out_dir), every=300.0 if coarse else 120.0,
-                        figures=False, extra=lambda mm, rr: {"P": [s.pressure_resultant(mm, z, t) for t, z
-                                                                   in zip(rr.times, rr.states)]})
+    scn, m = s.build(backend, None, **kw)
+    out, res = run_disk(m, _every(scn, 300.0 if coarse else 120.0), "t", [], str(out_dir), figures=False,
+                        extra=lambda mm, rr: {"P": [s.pressure_resultant(mm, z, t) for t, z in zip(rr.times, rr.states)]})
     assert len(m.surfaces) == 9 and m.active_multipliers > 0
     assert res.completed and res.failed_steps == 0, res.message
     fd = out["force_displacement"]

@@ -1,35 +1,30 @@
 """Forward problems of the seed disk examples 9.4 and 9.5 (seed paper sections 9.4, 9.5;
-FORMULATION F10): the model builders shared by examples/seed_9_4_disk.py,
-examples/seed_9_5_composite.py and the inverse analysis (one source).
+FORMULATION F10): the shipped scenarios examples/scenarios/seed_9_4.toml and seed_9_5.toml
+(the one source of the cases, issue 12) as inverse builders; examples/seed_9_4_disk.py and
+examples/seed_9_5_composite.py load them too.
 
 Design-variable paths (internal units, F1), besides the generic gel paths of problems.py
 (model.mu0, model.mu_i, model.phi0, model.t_d, material.*; no bc.* paths, the disks' sides are
 (patch, side) pairs):
 
   seed_9_4   load.u   end value [mm] of the prescribed vertical centre displacement
-                      u_A(t) = u min(t, t_ramp) / t_ramp, in [0, radius)
-  seed_9_5   load.q   lateral follower pressure [N/mm^2] on the inner disk, ramped linearly
-                      over the first `ramp` seconds, in [0, 1]
+                      u_A(t) = u min(t, t_ramp) / t_ramp (the [[bc]] type = "prescribe"
+                      history), in [0, radius)
+  seed_9_5   load.q   lateral follower pressure [N/mm^2] on the inner disk (the magnitude of
+                      [[loads.pressure]] value, which points up), ramped linearly over the first
+                      `ramp` seconds, in [0, 1]
 
 Both builders are registered in problems.BUILDERS when this module is imported (the package
 gelkernels.inverse imports it, so spawned workers find the names).
 """
 import math
 
-import numpy as np
-
-from gelkernels.model.gel import phi0_from_mu_i
-from gelkernels.model.multipatch import MultiPatchGelModel
-from gelkernels.nurbs.geometry import annulus, disk_collapsed_centre
-
-from .problems import PATH_RANGES, register_builder, seed_gel
+from .problems import PATH_RANGES, register_builder, seed_scenario
 
 LOAD_RANGES = {
     "seed_9_4": {"load.u": (0.0, None, True, False)},        # upper: the disk radius (option)
     "seed_9_5": {"load.q": (0.0, 1.0, True, True)},
 }
-DISK_94_U = 4.0          # default end value of u_A [mm] (the largest of the paper's 3.2, 3.6, 4)
-DISK_95_Q = 5.0e-3       # default lateral pressure [N/mm^2]
 
 
 def _disk_range(name, path, radius=10.0):
@@ -75,100 +70,78 @@ def _check(name, values, radius=10.0):
     return out
 
 
-def _gel_state(values):
-    """(gel, phi0, mu0, t_d) of the seed disks with the model./material. values applied; mu_i
-    fixes phi0 through mu_loc(phi0) = mu_i (F3, F8)."""
-    material = {p[9:]: v for p, v in values.items() if p.startswith("material.")}
-    gel = seed_gel(**material)
-    phi0 = values.get("model.phi0", 0.999)
-    if "model.mu_i" in values:
-        phi0 = phi0_from_mu_i(gel, values["model.mu_i"])
-    return gel, phi0, values.get("model.mu0", 0.0), values.get("model.t_d", 300.0)
+def _index(d, table, kind):
+    """Index of the first entry of list `table` of scenario dict d whose type is `kind`."""
+    return next(k for k, b in enumerate(d[table]) if b.get("type") == kind)
 
 
-def build_seed_9_4(values=None, backend=None, threads=None, n=16, t_ramp=3600.0, radius=10.0, device=None):
-    """Seed 9.4 (section 9.4): clamped gel disk R = `radius` mm, T = 1 mm (dry; swollen to
-    phi0), one collapsed-centre patch of n x n quadratic elements; the outer edge is clamped and
-    touches the solvent (mu_bar(t), F8); the centre control point and its first ring move
-    vertically by u_A(t) = u min(t, t_ramp) / t_ramp (u = load.u, default 4 mm; the paper gives
-    the end values, not the time program), in-plane held at zero."""
-    v = _check("seed_9_4", values, radius)
-    if not (isinstance(n, int) and n >= 2) or not (t_ramp > 0):
-        raise ValueError(f"seed_9_4: need an integer n >= 2 and t_ramp > 0, got n={n!r}, t_ramp={t_ramp!r}")
-    gel, phi0, mu0, t_d = _gel_state(v)
-    lam0 = phi0 ** (-1.0 / 3.0)
-    m = MultiPatchGelModel([disk_collapsed_centre(radius * lam0, p=2, q=2, n_u=n, n_v=n)], gel,
-                           1.0 * lam0, phi0=phi0, mu0=mu0, t_d=t_d, backend=backend, device=device,
-                           threads=threads)
-    m.clamp((0, "v1"))
-    m.solvent_contact((0, "v1"))
-    centre, ring = m.pole_nodes((0, "v0"))
-    m.fix_nodes(np.append(ring, centre), "xy")
-    m.prescribe(np.append(ring, centre), "z", ([0.0, float(t_ramp)], [0.0, v.get("load.u", DISK_94_U)]))
-    return m
+def seed_9_4_scenario(values=None, n=None, t_ramp=None, radius=None):
+    """The seed 9.4 scenario (examples/scenarios/seed_9_4.toml) with the design values applied
+    (load.u: the end value of the centre's prescribed history) and, when given, n x n elements,
+    the ramp time t_ramp [s] and the (dry) radius [mm]; validated."""
+    from gelkernels.scenario import load_scenario, shipped_scenario
+
+    d = load_scenario(shipped_scenario("seed_9_4")).to_dict()
+    v = _check("seed_9_4", values, d["geometry"]["radius"] if radius is None else radius)
+    k = _index(d, "bc", "prescribe")
+    (t0, t1), (u0, u1) = d["bc"][k]["history"]["times"], d["bc"][k]["history"]["values"]
+    over = {f"bc.{k}.history": {"times": [t0, t1 if t_ramp is None else float(t_ramp)],
+                                "values": [u0, v.pop("load.u", u1)]}}
+    if n is not None:
+        over["mesh.elements"] = [int(n), int(n)]
+    if radius is not None:
+        over["geometry.radius"] = float(radius)
+    return seed_scenario("seed_9_4", v, over)
 
 
-def seed_9_4_nodes(m):
-    """(centre node A, clamped-edge nodes B: the edge row and the row inside it) of a 9.4 model."""
-    centre, _ = m.pole_nodes((0, "v0"))
-    return centre, np.union1d(m._side((0, "v1"), 0), m._side((0, "v1"), 1))
+def build_seed_9_4(values=None, backend=None, threads=None, n=None, t_ramp=None, radius=None, device=None):
+    """Seed 9.4 (section 9.4; examples/scenarios/seed_9_4.toml): the clamped disk in the solvent
+    whose centre and first ring are lifted by u_A(t) = u min(t, t_ramp) / t_ramp (u = load.u),
+    on n x n elements (default the file's 16 x 16, t_ramp 1 h, radius 10 mm)."""
+    from gelkernels.scenario import build_model
+
+    from .problems import _spec
+
+    return build_model(seed_9_4_scenario(values, n, t_ramp, radius), backend=_spec(backend, device), threads=threads)
 
 
-def composite_disk_patches(radii=(0.0, 5.0, 8.5, 12.0), n_sectors=3, n_u=6, n_v=(4, 3, 3), scale=1.0):
-    """Sectors x rings of exact rational quadratic annulus patches (u circumferential CCW,
-    v radial outward); patch index = ring * n_sectors + sector (seed 9.5)."""
-    pats = []
-    for ring in range(len(radii) - 1):
-        for k in range(n_sectors):
-            s = annulus(scale * radii[ring], scale * radii[ring + 1], 2, 2, n_u, n_v[ring],
-                        angle_deg=360.0 / n_sectors)
-            a = 2 * math.pi * k / n_sectors
-            c, si = math.cos(a), math.sin(a)
-            P = s.P.copy()
-            s.P[..., 0] = c * P[..., 0] - si * P[..., 1]
-            s.P[..., 1] = si * P[..., 0] + c * P[..., 1]
-            s.P[np.abs(s.P) < 1e-14 * scale * radii[-1]] = 0.0
-            pats.append(s)
-    return pats
+def seed_9_5_scenario(values=None, n_u=None, n_v=None, ramp=None):
+    """The seed 9.5 scenario (examples/scenarios/seed_9_5.toml) with the design values applied
+    (load.q: the magnitude of the inner-disk pressure) and, when given, n_u circumferential
+    elements per patch, n_v = (inner disk, ring, ring) radial elements and the ramp time [s] of
+    the pressure; validated."""
+    from gelkernels.scenario import load_scenario, shipped_scenario
 
-
-def build_seed_9_5(values=None, backend=None, threads=None, n_u=6, n_v=(4, 3, 3), n_sectors=3, ramp=600.0,
-                   device=None):
-    """Seed 9.5 (section 9.5): composite disk (inner disk r = 5 mm, rings 5-8.5 and 8.5-12 mm,
-    dry sizes) of n_sectors x 3 rational quadratic patches (composite_disk_patches, C1 coupling
-    by Lagrange multipliers, pole constraint at the shared centre), T = 1 mm; the outer edge is
-    clamped and touches the solvent (F8); a follower pressure q = load.q (default 5e-3 N/mm^2)
-    pushes the inner disk up, ramped linearly over the first `ramp` seconds (the paper gives no
-    time program)."""
+    d = load_scenario(shipped_scenario("seed_9_5")).to_dict()
     v = _check("seed_9_5", values)
-    n_v = tuple(int(k) for k in n_v)
-    if len(n_v) != 3 or min(n_v) < 1 or int(n_u) < 1 or int(n_sectors) < 3 or not (ramp > 0):
-        raise ValueError(f"seed_9_5: need n_u >= 1, three n_v >= 1, n_sectors >= 3, ramp > 0, got "
-                         f"n_u={n_u!r}, n_v={n_v!r}, n_sectors={n_sectors!r}, ramp={ramp!r}")
-    gel, phi0, mu0, t_d = _gel_state(v)
-    lam0 = phi0 ** (-1.0 / 3.0)
-    m = MultiPatchGelModel(composite_disk_patches(n_sectors=n_sectors, n_u=n_u, n_v=n_v, scale=lam0),
-                           gel, 1.0 * lam0, phi0=phi0, mu0=mu0, t_d=t_d, backend=backend, device=device,
-                           threads=threads)
-    for s in _outer(n_sectors):
-        m.clamp(s)
-        m.solvent_contact(s)
-    for k in range(n_sectors):
-        m.pole_constraint((k, "v0"))
-    # a_u x a_v = -z here: a negative follower pressure pushes the inner disk up (+z)
-    m.add_pressure(-v.get("load.q", DISK_95_Q), elements=m.patch_elements(list(range(n_sectors))),
-                   history=([0.0, float(ramp)], [0.0, 1.0]))
-    return m
+    pr = d["loads"]["pressure"][0]
+    over = {}
+    if "load.q" in v:
+        over["loads.pressure.0.value"] = math.copysign(v.pop("load.q"), pr["value"])
+    if ramp is not None:
+        over["loads.pressure.0.history.times"] = [pr["history"]["times"][0], float(ramp)]
+    if n_u is not None or n_v is not None:
+        patches = d["geometry"]["patches"]
+        per = [p.get("elements") or d["mesh"]["elements"] for p in patches]
+        rings = [int(k) for k in n_v] if n_v is not None else None
+        if rings is not None and len(rings) != 3:
+            raise ValueError(f"seed_9_5: n_v needs three radial counts (inner disk, two rings), got {n_v!r}")
+        for k, (eu, ev) in enumerate(per):
+            over[f"geometry.patches.{k}.elements"] = [eu if n_u is None else int(n_u),
+                                                      ev if rings is None else rings[k // 3]]
+    return seed_scenario("seed_9_5", v, over)
 
 
-def _outer(n_sectors):
-    return [(2 * n_sectors + k, "v1") for k in range(n_sectors)]
+def build_seed_9_5(values=None, backend=None, threads=None, n_u=None, n_v=None, ramp=None, device=None):
+    """Seed 9.5 (section 9.5; examples/scenarios/seed_9_5.toml): the nine-patch composite disk,
+    clamped and in the solvent at its outer edge, under the follower pressure q = load.q on the
+    inner disk ramped over `ramp` seconds (default the file's: 6 x (4, 3, 3) elements per
+    sector, q = 5e-3 N/mm^2, 600 s)."""
+    from gelkernels.scenario import build_model
 
+    from .problems import _spec
 
-def seed_9_5_nodes(m, n_sectors=3):
-    """(centre node A, clamped-edge nodes B: edge rows and the rows inside them) of a 9.5 model."""
-    centre, _ = m.pole_nodes((0, "v0"))
-    return centre, np.unique(np.concatenate([m._side(s, layer) for s in _outer(n_sectors) for layer in (0, 1)]))
+    return build_model(seed_9_5_scenario(values, n_u, n_v, ramp), backend=_spec(backend, device), threads=threads)
 
 
 register_builder("seed_9_4", build_seed_9_4, seed_9_4_path_range)

@@ -1,5 +1,9 @@
 """Forward problems of the inverse analysis (FORMULATION F10): s -> {u, mu} at measurement times.
 
+The seed builders (seed_9_1 .. seed_9_3 here, seed_9_4 and seed_9_5 in disk_problems.py) load
+the shipped scenario files examples/scenarios/seed_9_*.toml, the one source of the seed cases
+(issue 12), and apply the design values to them as scenario overrides (`seed_scenario`).
+
 A `ForwardProblem` is plain, picklable data: the name of a registered model builder, the
 builder's options, the measurement times, the time program, the backend spec and where the
 observation is sampled (control points or parametric surface points).  `evaluate(values)`
@@ -31,9 +35,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gelkernels.model.gel import GelModel
 from gelkernels.model.materials import Gel
-from gelkernels.nurbs.geometry import arched_strip, rectangle
 from solvers.transient import StepGrid, TransientOptions
 
 # admissible ranges of the generic gel paths (lower, upper, lower closed, upper closed), internal units
@@ -62,95 +64,86 @@ def gel_path_range(path, **_options):
 
 
 def seed_gel(**overrides):
-    """Seed-paper gel (section 9): G = 0.1 MPa, chi = 0.1, Omega = 1e-4 m^3/mol, D = 5e-9 m^2/s,
-    298 K, in internal units; `overrides` replace fields by name."""
-    kw = dict(shear_modulus=0.1, chi=0.1, temperature=298.0, omega=1.0e5, diffusivity=5.0e-3)
+    """Seed-paper gel (section 9) as the shipped seed scenarios give it ([material] of
+    examples/scenarios/seed_9_1.toml: G = 0.1 MPa, chi = 0.1, Omega = 1e-4 m^3/mol,
+    D = 5e-9 m^2/s, 298 K, in internal units); `overrides` replace fields by name."""
+    from gelkernels.scenario import load_scenario, shipped_scenario
+
+    mt = load_scenario(shipped_scenario("seed_9_1")).material
+    kw = dict(shear_modulus=mt.shear_modulus, chi=mt.chi, temperature=mt.temperature, omega=mt.omega,
+              diffusivity=mt.diffusivity)
     kw.update(overrides)
     return Gel(**kw)
 
 
+# design paths of the seed builders -> scenario paths (the gel's [gel] table); material.* map to themselves
+_SCENARIO_PATHS = {"model.mu0": "gel.mu0", "model.mu_i": "gel.mu_i", "model.phi0": "gel.phi0", "model.t_d": "gel.t_d"}
+
+
 def _split(values):
-    """Design values by target: model kwargs, material fields, prescribed displacements."""
-    model, material, bc = {}, {}, []
+    """Design values by target: scenario overrides (model.* -> gel.*, material.*) and
+    prescribed edge displacements (side, component, value)."""
+    overrides, bc = {}, []
     for path, v in values.items():
         gel_path_range(path)
         v = float(v)
-        if path.startswith("model."):
-            model[path[6:]] = v
-        elif path.startswith("material."):
-            material[path[9:]] = v
+        if path.startswith(("model.", "material.")):
+            overrides[_SCENARIO_PATHS.get(path, path)] = v
         else:
             _, side, comp = path.split(".")
             bc.append((side, comp, v))
-    if "mu_i" in model and "phi0" in model:
+    if "gel.mu_i" in overrides and "gel.phi0" in overrides:
         raise ValueError("model.mu_i and model.phi0 both fix the initial state; give one of them")
-    return model, material, bc
+    return overrides, bc
 
 
-def _gel_model(surface_fn, values, backend, threads, thickness=1.0):
-    """GelModel of the seed examples with `values` applied; surface_fn(lambda0) gives the
-    initial surface (the geometry swollen to phi0)."""
-    model_kw, material_kw, bc = _split(values)
-    gel = seed_gel(**material_kw)
-    phi0 = model_kw.pop("phi0", 0.999)
-    mu_i = model_kw.pop("mu_i", None)
-    if mu_i is not None:
-        from gelkernels.model.gel import phi0_from_mu_i
-        phi0 = phi0_from_mu_i(gel, mu_i)
-    lam0 = phi0 ** (-1.0 / 3.0)
-    surf, T = surface_fn(lam0)
-    m = GelModel(surf, gel, T * thickness, phi0=phi0, mu0=model_kw.get("mu0", 0.0),
-                 t_d=model_kw.get("t_d", 300.0), backend=backend, threads=threads, mu_i=mu_i)
-    return m, bc
+def seed_scenario(name, values=None, overrides=None):
+    """The shipped scenario `name` (examples/scenarios/<name>.toml, the one source of the seed
+    case) with scenario `overrides` (dotted paths, e.g. the mesh) and the design `values` of the
+    seed paths applied (module docstring: model.* and material.* as scenario overrides,
+    bc.<side>.<c> as a prescribed edge displacement appended to the file's [[bc]]), re-validated
+    in full (F10)."""
+    from gelkernels.scenario import load_scenario, shipped_scenario, with_overrides
+
+    model, bc = _split(dict(values or {}))
+    d = load_scenario(shipped_scenario(name)).to_dict()
+    d["bc"] += [{"type": "fix", "side": side, "components": comp, "value": v} for side, comp, v in bc]
+    return with_overrides(d, {**dict(overrides or {}), **model})
 
 
-def build_seed_9_1(values=None, backend=None, threads=None, n1=10, n2=20, device=None):
-    """Seed 9.1: sheet H x W = 10 x 20 mm, T = 1 mm (F9.7), n1 x n2 quadratic elements, pinned at
-    X1 = 0 (all components), solvent at X1 = H, other edges traction- and flux-free."""
-    values = dict(values or {})
-    m, bc = _gel_model(lambda lam0: (rectangle(10.0, 20.0, nx=n1, ny=n2), 1.0), values,
-                       _spec(backend, device), threads)
-    m.fix("u0", "xyz")
-    m.solvent_contact("u1")
-    for side, comp, v in bc:
-        m.fix(side, comp, value=v)
-    return m
+def _seed_model(name, values, backend, device, threads, overrides):
+    """The GelModel of the shipped seed scenario `name` (seed_scenario) on the backend."""
+    from gelkernels.scenario import build_model
+
+    return build_model(seed_scenario(name, values, overrides), backend=_spec(backend, device), threads=threads)
 
 
-def build_seed_9_2(values=None, backend=None, threads=None, n=10, device=None):
-    """Seed 9.2: quarter 10 x 10 mm of a 20 x 20 mm sheet (F9.7), T = 1 mm, n x n elements,
-    symmetry on u0 (x) and v0 (y), corner 0 holds z, solvent on u1 and v1."""
-    values = dict(values or {})
-    m, bc = _gel_model(lambda lam0: (rectangle(10.0, 10.0, nx=n, ny=n), 1.0), values,
-                       _spec(backend, device), threads)
-    m.symmetry("u0", "x")
-    m.symmetry("v0", "y")
-    m.fix_nodes([0], "z")
-    m.solvent_contact("u1")
-    m.solvent_contact("v1")
-    for side, comp, v in bc:
-        m.fix(side, comp, value=v)
-    return m
+def _elements(name, n_u, n_v):
+    """mesh.elements override [n_u, n_v] (a None keeps the file's count), or none."""
+    if n_u is None and n_v is None:
+        return {}
+    from gelkernels.scenario import load_scenario, shipped_scenario
+
+    fu, fv = load_scenario(shipped_scenario(name)).mesh.elements
+    return {"mesh.elements": [fu if n_u is None else int(n_u), fv if n_v is None else int(n_v)]}
 
 
-ARCH_RISE = 0.25
+def build_seed_9_1(values=None, backend=None, threads=None, n1=None, n2=None, device=None):
+    """Seed 9.1 (examples/scenarios/seed_9_1.toml): the sheet pinned at X1 = 0, solvent at
+    X1 = H, on n1 x n2 elements (default the file's 10 x 20)."""
+    return _seed_model("seed_9_1", values, backend, device, threads, _elements("seed_9_1", n1, n2))
 
 
-def build_seed_9_3(values=None, backend=None, threads=None, n_u=20, n_v=10, device=None):
-    """Seed 9.3: arched strip 20 x 10 x 1 mm with dry rise 0.25 mm (the dry geometry swollen to
-    phi0), n_u x n_v elements, both ends pinned (all components) and in contact with the solvent."""
-    values = dict(values or {})
+def build_seed_9_2(values=None, backend=None, threads=None, n=None, device=None):
+    """Seed 9.2 (examples/scenarios/seed_9_2.toml): the quarter sheet with symmetry on u0 and
+    v0, solvent on u1 and v1, on n x n elements (default the file's 10 x 10)."""
+    return _seed_model("seed_9_2", values, backend, device, threads, _elements("seed_9_2", n, n))
 
-    def surf(lam0):
-        return arched_strip(20.0 * lam0, ARCH_RISE * lam0, 10.0 * lam0, n_u=n_u, n_v=n_v), lam0
 
-    m, bc = _gel_model(surf, values, _spec(backend, device), threads)
-    for side in ("u0", "u1"):
-        m.fix(side, "xyz")
-        m.solvent_contact(side)
-    for side, comp, v in bc:
-        m.fix(side, comp, value=v)
-    return m
+def build_seed_9_3(values=None, backend=None, threads=None, n_u=None, n_v=None, device=None):
+    """Seed 9.3 (examples/scenarios/seed_9_3.toml): the arched strip (dry sizes) with both ends
+    pinned and in the solvent, on n_u x n_v elements (default the file's 20 x 10)."""
+    return _seed_model("seed_9_3", values, backend, device, threads, _elements("seed_9_3", n_u, n_v))
 
 
 def _spec(backend, device):

@@ -10,9 +10,10 @@ from gelkernels.units import UNITS
 
 from .schema import (GelScenario, ScenarioError, ShellScenario, load_scenario, parse_scenario,
                      with_overrides)
+from .shipped import shipped_scenario
 from .surface import build_surface
 from .sweep import expand_sweep, run_sweep
 
 __all__ = ["UNITS", "GelScenario", "ShellScenario", "ScenarioError", "RestartError", "RunOutcome",
            "load_scenario", "parse_scenario", "with_overrides", "build_model", "build_surface",
-           "transient_arguments", "run", "results_path", "expand_sweep", "run_sweep"]
+           "transient_arguments", "run", "results_path", "expand_sweep", "run_sweep", "shipped_scenario"]
