@@ -105,8 +105,10 @@ def _parser():
     for name, what, add in (("inverse", "identify scenario parameters from measurements (F10)",
                              add_inverse_arguments),
                             ("lcurve", "L-curve of the regularisation weight beta (F10)", add_lcurve_arguments)):
-        p = sub.add_parser(name, help=what, description="Design variables and --synthetic/--fixed "
-                           "paths are dotted scenario paths, e.g. gel.mu0, gel.mu_i, material.chi, bc.0.value.")
+        p = sub.add_parser(name, help=what, description="The inverse problem comes from the scenario's [inverse] "
+                           "table; an option given here replaces the table's value. Design variables and "
+                           "--synthetic/--fixed paths are dotted scenario paths, e.g. gel.mu0, gel.mu_i, material.chi, "
+                           "bc.0.value. The JSON summary goes to --out (default <output.directory>/<name>_<command>.json).")
         p.add_argument("scenario")
         add(p, standalone=False)
         _common(p)
@@ -280,22 +282,43 @@ def _results_summary(path):
 
 def _cmd_inverse(a):
     """gelshell inverse|lcurve SCENARIO: the inverse driver (gelkernels/inverse/cli.py) on the
-    scenario as its forward problem (builder "scenario"); the scenario and every design
-    variable's bounds are validated before any solve (F10)."""
+    scenario as its forward problem (builder "scenario"), with the inverse problem from the
+    scenario's [inverse] table where the command line does not give it; the scenario and every
+    design variable's bounds and true value are validated before any solve (F10)."""
     from gelkernels.backends import parse_spec
-    from gelkernels.inverse.cli import cli_inverse, cli_lcurve
-    from gelkernels.scenario import load_scenario, with_overrides
+    from gelkernels.inverse.cli import cli_inverse, cli_lcurve, scenario_arguments
+    from gelkernels.scenario import ScenarioError, load_scenario, with_overrides
+    from gelkernels.scenario.limits import check_cli_path
 
     scn = load_scenario(a.scenario)
-    for v in a.var:
-        with_overrides(scn, {v.path: v.lower})
-        with_overrides(scn, {v.path: v.upper})
+    from_file = a.var is None and getattr(scn, "inverse", None) is not None
+    scenario_arguments(a, getattr(scn, "inverse", None))
+    for k, v in enumerate(a.var):
+        for which in ("lower", "upper"):
+            try:
+                with_overrides(scn, {v.path: getattr(v, which)})
+            except ScenarioError as exc:
+                label = f"inverse.variables.{k}.{which}" if from_file else f"--var {v.path}"
+                raise ValueError(f"{label}: {_one_line_error(exc)}") from None
+    for path, value in a.synthetic:
+        try:
+            with_overrides(scn, {path: value})
+        except ScenarioError as exc:
+            raise ValueError(f"synthetic value {path} = {value!r}: {_one_line_error(exc)}") from None
+    if a.out is None:
+        a.out = os.path.join(scn.output.directory, f"{scn.name}_{a.command}.json")
+    check_cli_path(a.out, "--out")
     name, dev = parse_spec(a.backend or "warp", a.device)
     a.backend = f"{name}:{dev}"
     a.problem = "scenario"
     a.option = [*a.option, ("scenario", os.path.abspath(a.scenario))]
     rc = (cli_inverse if a.command == "inverse" else cli_lcurve)(a)
     return EXIT_OK if rc is None else int(rc)
+
+
+def _one_line_error(exc):
+    """The first problem of a ScenarioError, as 'field: message'."""
+    return "; ".join(f"{f}: {m}" for f, m in exc.errors[:1])
 
 
 def _one_line(exc):

@@ -1,6 +1,7 @@
 """Helpers for the scenario tests: a minimal TOML writer for scenario dicts (inline tables)."""
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -12,6 +13,11 @@ EXAMPLES = ROOT / "examples" / "scenarios"
 def load_dict(path):
     with open(path, "rb") as f:
         return tomllib.load(f)
+
+
+def _key(k):
+    """A TOML key: bare when it can be, else quoted (a dotted path such as "gel.mu0")."""
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
 
 
 def _value(v):
@@ -30,7 +36,7 @@ def _value(v):
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + "}"
+        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(type(v))
 
 

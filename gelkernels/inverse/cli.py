@@ -43,54 +43,105 @@ def _var(text):
     return DesignVariable(path, **kw)
 
 
+#: the options' defaults (one place: the stand-alone parser's defaults, and what `gelshell
+#: inverse SCENARIO` uses for an option that neither the command line nor [inverse] gives)
+DEFAULTS = dict(option=[], fixed=[], times=[1.0], var=None, measurements=None, synthetic=[], noise=0.5, seed=0,
+                fields="u,mu", components="xyz", gradient="fd", fd="forward", fd_step=0.01, tol=1e-3, max_iter=30,
+                executor="serial", workers=None, dt0=StepGrid.dt0, grow=StepGrid.grow, dt_max=StepGrid.dt_max,
+                results=None, resume=False, out=None, beta=0.0, betas=list(np.logspace(-5, 1, 7)), figure=None)
+
+
 def _common(p, standalone=True):
     """The inverse arguments; `standalone=False` leaves out --problem and --backend, which
-    `gelshell inverse SCENARIO --backend ...` provides."""
+    `gelshell inverse SCENARIO --backend ...` provides, and leaves every option unset (None)
+    so that the scenario's [inverse] table, then DEFAULTS, fill what the command line does
+    not give (scenario_arguments)."""
+    d = DEFAULTS if standalone else dict.fromkeys(DEFAULTS)
     if standalone:
         p.add_argument("--problem", required=True,
-                       help="registered builder (seed_9_1, seed_9_2, seed_9_3, scenario) or module:function")
+                       help="registered builder (seed_9_1 .. seed_9_5, scenario) or module:function")
         p.add_argument("--backend", default="warp:cpu")
-    p.add_argument("--option", type=_kv, action="append", default=[], help="builder option KEY=VALUE")
-    p.add_argument("--fixed", type=_kv, action="append", default=[], help="fixed design-path value PATH=VALUE")
-    p.add_argument("--times", type=float, nargs="+", default=[1.0], help="measurement times [h]")
-    p.add_argument("--var", type=_var, action="append", required=True,
-                   help="design variable PATH=START:LOWER:UPPER[:SCALE[:PRIOR]]")
+    p.add_argument("--option", type=_kv, action="append", default=d["option"], help="builder option KEY=VALUE")
+    p.add_argument("--fixed", type=_kv, action="append", default=d["fixed"], help="fixed design-path value PATH=VALUE")
+    p.add_argument("--times", type=float, nargs="+", default=d["times"],
+                   help="measurement times [h] (scenario: [inverse] times, in s)")
+    p.add_argument("--var", type=_var, action="append", required=standalone,
+                   help="design variable PATH=START:LOWER:UPPER[:SCALE[:PRIOR]] (scenario: [[inverse.variables]])")
     p.add_argument("--measurements", help="CSV or HDF5 file of measured data (Measurements.from_csv/from_hdf5)")
-    p.add_argument("--synthetic", type=_kv, action="append", default=[],
+    p.add_argument("--synthetic", type=_kv, action="append", default=d["synthetic"],
                    help="true value PATH=VALUE for experiment-like data (instead of --measurements)")
-    p.add_argument("--noise", type=float, default=0.5, help="noise half-width a of eta ~ U[-a, a] [percent]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fields", default="u,mu")
-    p.add_argument("--components", default="xyz")
-    p.add_argument("--gradient", choices=["fd", "adjoint"], default="fd",
+    p.add_argument("--noise", type=float, default=d["noise"],
+                   help="noise half-width a of eta ~ U[-a, a] [percent] (default 0.5)")
+    p.add_argument("--seed", type=int, default=d["seed"], help="seed of the synthetic noise (default 0)")
+    p.add_argument("--fields", default=d["fields"], help="measured fields, comma-separated (default u,mu)")
+    p.add_argument("--components", default=d["components"], help="measured displacement components (default xyz)")
+    p.add_argument("--gradient", choices=["fd", "adjoint"], default=d["gradient"],
                    help="fd: finite differences (n + 1 forward solves per iteration, one batch); adjoint: one "
                         "forward solve and one adjoint sweep per iteration (model.mu0, prescribed displacements, "
                         "material scalars; docs/inverse.md)")
-    p.add_argument("--fd", choices=["forward", "central"], default="forward")
-    p.add_argument("--fd-step", type=float, default=0.01)
-    p.add_argument("--tol", type=float, default=1e-3)
-    p.add_argument("--max-iter", type=bounded_int("max-iter", 1, 100000), default=30)
-    p.add_argument("--executor", default="serial", help="serial | process | a registered runner")
-    p.add_argument("--workers", type=bounded_int("workers", 1, 1024), default=None, help="worker processes, 1..1024")
-    p.add_argument("--dt0", type=float, default=StepGrid.dt0, help="first step of the planned grid [s]")
-    p.add_argument("--grow", type=float, default=StepGrid.grow, help="growth of the step after every step")
-    p.add_argument("--dt-max", type=float, default=StepGrid.dt_max, help="largest step [s]")
+    p.add_argument("--fd", choices=["forward", "central"], default=d["fd"])
+    p.add_argument("--fd-step", type=float, default=d["fd_step"], help="relative finite-difference step (default 0.01)")
+    p.add_argument("--tol", type=float, default=d["tol"], help="stopping rule |L_i - L_i-1| / L_0 (default 1e-3)")
+    p.add_argument("--max-iter", type=bounded_int("max-iter", 1, 100000), default=d["max_iter"],
+                   help="iterations at most (default 30)")
+    p.add_argument("--executor", default=d["executor"], help="serial | process | a registered runner")
+    p.add_argument("--workers", type=bounded_int("workers", 1, 1024), default=d["workers"],
+                   help="worker processes, 1..1024")
+    p.add_argument("--dt0", type=float, default=d["dt0"], help="first step of the planned grid [s]")
+    p.add_argument("--grow", type=float, default=d["grow"], help="growth of the step after every step")
+    p.add_argument("--dt-max", type=float, default=d["dt_max"], help="largest step [s]")
     p.add_argument("--results", help="HDF5 file of the per-iteration records")
     p.add_argument("--resume", action="store_true", help="continue the run recorded in --results")
     p.add_argument("--out", help="JSON summary")
+    p.set_defaults(output_times=None)
+
+
+def scenario_arguments(args, inv):
+    """Complete the arguments of `gelshell inverse/lcurve SCENARIO` (docs/scenarios.md,
+    "Inverse problems"): an option not given on the command line takes the value of the
+    scenario's [inverse] table `inv` (InverseSettings or None), else DEFAULTS.  The data come
+    from the command line when it gives --measurements or --synthetic, else from the table;
+    the table's times [s] are the measurement times unless --times [h] is given.  ValueError
+    when no design variable is given anywhere (F10)."""
+    from .design import DesignVariable
+
+    file = {}
+    if inv is not None:
+        me = inv.measurements
+        file = dict(var=[DesignVariable(v.path, v.start, v.lower, v.upper, v.scale, v.prior) for v in inv.variables],
+                    noise=me.noise, seed=me.seed, fields=",".join(inv.fields) if inv.fields else None,
+                    components=inv.components, gradient=inv.gradient, fd=inv.fd, fd_step=inv.fd_step, tol=inv.tol,
+                    max_iter=inv.max_iter, executor=inv.executor, workers=inv.workers, dt0=inv.dt0, grow=inv.grow,
+                    dt_max=inv.dt_max, beta=inv.beta)
+        lc = inv.lcurve
+        if lc is not None:
+            file["betas"] = lc.betas or list(np.logspace(np.log10(lc.range.lo), np.log10(lc.range.hi), lc.range.n))
+        if not args.measurements and not args.synthetic:
+            args.measurements, args.synthetic = me.file, sorted((me.synthetic or {}).items())
+        if args.times is None:
+            args.output_times = tuple(inv.times)
+    for key, default in DEFAULTS.items():
+        if hasattr(args, key) and getattr(args, key) in (None, []):
+            setattr(args, key, file[key] if file.get(key) is not None else default)
+    if not args.var:
+        raise ValueError("--var: no design variable (allowed: --var PATH=START:LOWER:UPPER or [[inverse.variables]] "
+                         "in the scenario)")
+    return args
 
 
 def add_inverse_arguments(parser, standalone=True):
     """Arguments of `inverse` (one inverse run at a given beta)."""
     _common(parser, standalone)
-    parser.add_argument("--beta", type=float, default=0.0)
+    parser.add_argument("--beta", type=float, default=DEFAULTS["beta"] if standalone else None,
+                        help="Tikhonov weight (default 0; scenario: [inverse] beta)")
     return parser
 
 
 def add_lcurve_arguments(parser, standalone=True):
     """Arguments of `lcurve` (the residual L-curve over --betas, knee chosen automatically)."""
     _common(parser, standalone)
-    parser.add_argument("--betas", type=float, nargs="+", default=list(np.logspace(-5, 1, 7)))
+    parser.add_argument("--betas", type=float, nargs="+", default=DEFAULTS["betas"] if standalone else None,
+                        help="the betas (default 1e-5 .. 10, 7 values; scenario: [inverse.lcurve])")
     parser.add_argument("--figure", help="PNG of the L-curve")
     return parser
 
@@ -101,7 +152,8 @@ def _setup(args):
 
     if bool(args.measurements) == bool(args.synthetic):
         raise SystemExit("give either --measurements FILE or --synthetic PATH=VALUE (not both)")
-    problem = ForwardProblem(args.problem, output_times=tuple(3600.0 * t for t in args.times),
+    times = args.output_times or tuple(3600.0 * t for t in args.times)
+    problem = ForwardProblem(args.problem, output_times=times,
                              options=dict(args.option), fixed=dict(args.fixed), backend=args.backend,
                              dt0=args.dt0, grow=args.grow, dt_max=args.dt_max)
     for v in args.var:

@@ -57,7 +57,7 @@ def results_path(scn, results=None):
 def _check_same_scenario(old, scn):
     new = scn.to_dict()
     diff = sorted(k for k in set(old.scenario) | set(new)
-                  if k not in ("output", "backend") and old.scenario.get(k) != new.get(k))
+                  if k not in ("output", "backend", "inverse") and old.scenario.get(k) != new.get(k))
     if diff:
         raise RestartError(f"restart: {old.path} was written by a different scenario (differs in: "
                            f"{', '.join(diff)}); run without --restart to start over")

@@ -637,12 +637,143 @@ class _GelSheet(_ScenarioBase):
     loads: GelLoads = Field(default_factory=GelLoads)
 
 
+# --------------------------------------------------------------------------- inverse problems (issue 16)
+class InverseVariable(_Model):
+    """A design variable of the inverse problem (F10; inverse.design.DesignVariable): a dotted
+    path naming a number of this scenario, its start, bounds, scale and prior."""
+
+    path: str = Field(min_length=1, max_length=200, description="dotted scenario path, e.g. gel.mu0 or bc.0.value")
+    start: float = Field(description="start value, inside [lower, upper]")
+    lower: float = Field(description="lower bound (inside the schema's range of the path)")
+    upper: float = Field(description="upper bound, > lower")
+    scale: Optional[float] = Field(default=None, gt=0, description="scale of the variable (default |start|)")
+    prior: Optional[float] = Field(default=None, description="prior gamma0 of the regularisation (default the start)")
+
+
+class InverseMeasurements(_Model):
+    """The data: synthetic (the scenario at `synthetic` true values, with noise) or a CSV or
+    HDF5 file (inverse.measurements.Measurements; path relative to the scenario file)."""
+
+    synthetic: Optional[dict[str, float]] = Field(default=None, description=(
+        "true values {path: value} of the synthetic data (F10: u_meas = u (1 + noise eta))"))
+    file: Optional[str] = Field(default=None, min_length=1, description="CSV or HDF5 (.h5/.hdf5) measurements")
+    noise: Optional[float] = Field(default=None, ge=0, le=100, description=(
+        "half-width a of eta ~ U[-a, a] [percent] (default 0.5)"))
+    seed: Optional[int] = Field(default=None, ge=0, description="seed of the synthetic noise (default 0)")
+
+
+class BetaRange(_Model):
+    """n values of beta spaced logarithmically from lo to hi."""
+
+    lo: float = Field(gt=0, description="smallest beta")
+    hi: float = Field(gt=0, description="largest beta, > lo")
+    n: int = Field(ge=2, le=1000, description="number of betas, 2..1000")
+
+
+class InverseLCurve(_Model):
+    """The betas of `gelshell lcurve` (F10: residual L-curve, knee by maximum curvature)."""
+
+    betas: Optional[Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=2, max_length=1000)]] = Field(
+        default=None, description="the betas, > 0")
+    range: Optional[BetaRange] = Field(default=None, description="instead of betas: a log-spaced range")
+
+
+class InverseSettings(_Model):
+    """The inverse problem of this scenario (F10; docs/inverse.md): design variables, data,
+    measurement times, the planned time grid, objective and optimiser settings, batch
+    executor, beta or the L-curve's betas.  `gelshell inverse/lcurve SCENARIO` read it; an
+    option given on the command line replaces the file's value, an unset one keeps the
+    driver's default.  `gelshell run` ignores the table."""
+
+    variables: Annotated[list[InverseVariable], Field(min_length=1, max_length=1000)] = Field(
+        description="[[inverse.variables]]: the design variables")
+    measurements: InverseMeasurements
+    times: Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=1, max_length=limits.MAX_OUTPUTS)] = Field(
+        description="measurement times [s], increasing")
+    fields: Optional[Annotated[list[Literal["u", "mu"]], Field(min_length=1, max_length=2)]] = Field(
+        default=None, description="measured fields (default u and mu)")
+    components: Optional[Components] = Field(default=None, description="measured displacement components (default xyz)")
+    gradient: Optional[Literal["fd", "adjoint"]] = None
+    fd: Optional[Literal["forward", "central"]] = None
+    fd_step: Optional[float] = Field(default=None, gt=0, lt=1, description="relative finite-difference step (default 0.01)")
+    tol: Optional[float] = Field(default=None, gt=0, lt=1, description="stop when |L_i - L_i-1| / L_0 <= tol (default 1e-3)")
+    max_iter: Optional[int] = Field(default=None, ge=1, le=100000, description="iterations at most (default 30)")
+    beta: Optional[float] = Field(default=None, ge=0, description="Tikhonov weight of `gelshell inverse` (default 0)")
+    lcurve: Optional[InverseLCurve] = Field(default=None, description="the betas of `gelshell lcurve`")
+    executor: Optional[Literal["serial", "process", "stacked"]] = Field(
+        default=None, description="how the forward solves of a batch run (default serial)")
+    workers: Optional[int] = Field(default=None, ge=1, le=1024, description="worker processes, 1..1024")
+    dt0: Optional[float] = Field(default=None, gt=0, description="first step of the planned grid [s]")
+    grow: Optional[float] = Field(default=None, ge=1, le=10, description="growth of the step after every step, 1..10")
+    dt_max: Optional[float] = Field(default=None, gt=0, description="largest step of the planned grid [s]")
+
+
+def _inverse_problems(s):
+    """The [inverse] table against the scenario: every path names a number of it, bounds in
+    order with the start between them, one source of data, times increasing, the L-curve's
+    betas; (field, message) pairs (the bounds against the schema's ranges are checked by
+    gelkernels/inverse/cli.py, which applies them)."""
+    inv = s.inverse
+    if inv is None:
+        return []
+    errs = []
+    data = s.to_dict()
+
+    def names_a_number(path, label):
+        cur = data
+        for key in path.split("."):
+            if isinstance(cur, list) and key.isdigit() and int(key) < len(cur):
+                cur = cur[int(key)]
+            elif isinstance(cur, dict) and key in cur and key != "inverse":
+                cur = cur[key]
+            else:
+                errs.append((label, f"{path!r} does not name a value of this scenario (allowed: a dotted path to a "
+                                    "number, e.g. gel.mu0, material.chi, bc.0.value)"))
+                return
+        if isinstance(cur, bool) or not isinstance(cur, (int, float)) and cur is not None:
+            errs.append((label, f"{path!r} names a {type(cur).__name__} (allowed: a path to a number)"))
+
+    for k, v in enumerate(inv.variables):
+        names_a_number(v.path, f"inverse.variables.{k}.path")
+        if not v.lower < v.upper:
+            errs.append((f"inverse.variables.{k}.upper", f"{v.upper!r} (allowed: upper > lower = {v.lower!r})"))
+        elif not v.lower <= v.start <= v.upper:
+            errs.append((f"inverse.variables.{k}.start", f"{v.start!r} (allowed: lower <= start <= upper, "
+                                                         f"[{v.lower!r}, {v.upper!r}])"))
+    paths = [v.path for v in inv.variables]
+    if len(set(paths)) != len(paths):
+        errs.append(("inverse.variables", "a path appears twice (allowed: each path once)"))
+    me = inv.measurements
+    if (me.synthetic is None) == (me.file is None):
+        errs.append(("inverse.measurements", "give synthetic or file (allowed: exactly one of the two)"))
+    for path in me.synthetic or {}:
+        names_a_number(path, f"inverse.measurements.synthetic.{path}")
+    if me.file is not None and not me.file.endswith((".csv", ".h5", ".hdf5")):
+        errs.append(("inverse.measurements.file", f"{me.file!r} (allowed: a .csv, .h5 or .hdf5 file)"))
+    elif me.file is not None and not os.path.isfile(me.file):
+        errs.append(("inverse.measurements.file", f"{me.file!r} does not exist (allowed: a file, relative to the "
+                                                   "scenario file)"))
+    if any(b <= a for a, b in zip(inv.times, inv.times[1:])):
+        errs.append(("inverse.times", "allowed: strictly increasing times [s]"))
+    if inv.dt0 is not None and inv.dt_max is not None and inv.dt_max < inv.dt0:
+        errs.append(("inverse.dt_max", f"{inv.dt_max!r} s is below dt0 (allowed: dt_max >= dt0 = {inv.dt0!r} s)"))
+    lc = inv.lcurve
+    if lc is not None:
+        if (lc.betas is None) == (lc.range is None):
+            errs.append(("inverse.lcurve", "give betas or range (allowed: exactly one of the two)"))
+        elif lc.range is not None and not lc.range.lo < lc.range.hi:
+            errs.append(("inverse.lcurve.range.hi", f"{lc.range.hi!r} (allowed: hi > lo = {lc.range.lo!r})"))
+    return errs
+
+
 class GelScenario(_GelSheet):
     """A transient swelling gel (GelModel + solve_transient; F3-F8)."""
 
     kind: Literal["gel_transient"]
     bc: list[GelBC] = Field(default=[])
     time: TimeProgram
+    inverse: Optional[InverseSettings] = Field(default=None, description=(
+        "the inverse problem of `gelshell inverse/lcurve` (docs/scenarios.md, \"Inverse problems\")"))
 
 
 class ShellScenario(_ScenarioBase):
@@ -945,6 +1076,7 @@ def _multi_patch_problems(s):
     g = s.geometry
     n_patches = len(g.patches) if isinstance(g, Patches) else 1
     multi = g.type in MULTI_PATCH
+    what = "a disk" if g.type == "disk" else "a multi-patch sheet"
     if isinstance(g, Patches):
         for k, pt in enumerate(g.patches):
             errs += _patch_net_problems(pt, s.mesh.degree, f"geometry.patches.{k}")
@@ -963,7 +1095,7 @@ def _multi_patch_problems(s):
     for k, b in enumerate(s.bc):
         patch_index(getattr(b, "patch", None), f"bc.{k}.patch")
         if isinstance(b, FixNodes) and multi:
-            errs.append((f"bc.{k}.type", f"'fix_nodes' on a {g.type} (its nodes are merged at shared points; allowed: "
+            errs.append((f"bc.{k}.type", f"'fix_nodes' on {what} (its nodes are merged at shared points; allowed: "
                                          "fix, clamp, symmetry, pole_constraint, fix_pole, prescribe with side or pole)"))
         if isinstance(b, Prescribe):
             given = [key for key in ("side", "nodes", "pole") if getattr(b, key) is not None]
@@ -971,12 +1103,12 @@ def _multi_patch_problems(s):
                 errs.append((f"bc.{k}", f"a prescribe target: {', '.join(given) or 'none'} given (allowed: exactly one "
                                         "of side, nodes, pole)"))
             elif b.nodes is not None and multi:
-                errs.append((f"bc.{k}.nodes", f"node numbers on a {g.type} (they are merged; allowed: side or pole)"))
+                errs.append((f"bc.{k}.nodes", f"node numbers on {what} (they are merged; allowed: side or pole)"))
             errs += _history_problems(b.history, f"bc.{k}.history")
     if multi:
         for key in ("point_force", "edge_force", "edge_moment"):
             if getattr(s.loads, key):
-                errs.append((f"loads.{key}", f"not available on a {g.type} (a multi-patch model; allowed: "
+                errs.append((f"loads.{key}", f"not available on {what} (a multi-patch model; allowed: "
                                              "[[loads.pressure]])"))
     for k, pr in enumerate(s.loads.pressure if isinstance(s.loads, GelLoads) else []):
         if pr.patches is not None:
@@ -992,10 +1124,10 @@ def _multi_patch_problems(s):
     if multi:
         bad = sorted(set(s.output.figures or []) - {"force_displacement"})
         if bad:
-            errs.append(("output.figures", f"{', '.join(bad)} of a {g.type} (allowed on multi-patch sheets: "
+            errs.append(("output.figures", f"{', '.join(bad)} of {what} (allowed on multi-patch sheets: "
                                            "force_displacement)"))
         if s.output.export:
-            errs.append(("output.export", f"VTU/XDMF export of a {g.type} (allowed on multi-patch sheets: false)"))
+            errs.append(("output.export", f"VTU/XDMF export of {what} (allowed on multi-patch sheets: false)"))
     return errs
 
 
@@ -1049,6 +1181,8 @@ def _cross_checks(s):
         if s.solver.line_search:
             errs.append(("solver.line_search", "not used by gel_design (allowed here: solver.linear)"))
     errs += _multi_patch_problems(s)
+    if isinstance(s, GelScenario):
+        errs += _inverse_problems(s)
     for k, pr in enumerate(s.loads.pressure if isinstance(s.loads, GelLoads) else []):
         errs += _history_problems(pr.history, f"loads.pressure.{k}.history")
     for k, b in enumerate(s.bc):
@@ -1229,8 +1363,9 @@ def load_scenario(path_or_text):
 
 
 def _resolve_paths(data, base):
-    """Make the relative file paths of [fields.*] (kind = "file") and [design.target] relative
-    to the scenario file's folder `base` (docs/scenarios.md), in place."""
+    """Make the relative file paths of [fields.*] (kind = "file"), [design.target] and
+    [inverse.measurements] relative to the scenario file's folder `base` (docs/scenarios.md),
+    in place."""
     tables = list((data.get("fields") or {}).values()) if isinstance(data.get("fields"), dict) else []
     design = data.get("design")
     if isinstance(design, dict):
@@ -1238,6 +1373,9 @@ def _resolve_paths(data, base):
     for t in tables:
         if isinstance(t, dict) and isinstance(t.get("path"), str) and t["path"] and not os.path.isabs(t["path"]):
             t["path"] = os.path.join(base, t["path"])
+    me = (data.get("inverse") or {}).get("measurements") if isinstance(data.get("inverse"), dict) else None
+    if isinstance(me, dict) and isinstance(me.get("file"), str) and me["file"] and not os.path.isabs(me["file"]):
+        me["file"] = os.path.join(base, me["file"])
 
 
 def _set_path(d, path, value):
