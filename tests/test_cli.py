@@ -117,3 +117,96 @@ def test_inverse_refuses_bad_design_variables(var, field, tmp_path, capsys):
     assert main(args) == 2
     assert field in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
+
+
+INVERSE_FILE = ROOT / "examples" / "scenarios" / "inverse_mu0.toml"
+
+
+def test_inverse_from_the_scenario_file_equals_the_api(tmp_path):
+    """gelshell inverse SCENARIO takes the whole inverse problem from [inverse] (design
+    variable, synthetic data with noise, times, grid, beta, executor) and gives what the Python
+    API gives for the same problem, bitwise (two iterations; F10)."""
+    from gelkernels.inverse import DesignVariable, ForwardProblem, invert, synthetic
+
+    out = tmp_path / "inv.json"
+    assert main(["inverse", str(INVERSE_FILE), "--max-iter", "2", "--out", str(out), "--quiet"]) in (0, 1)
+    cli = json.loads(out.read_text())
+    p = ForwardProblem("scenario", output_times=(180.0,), options={"scenario": str(INVERSE_FILE)}, backend="warp:cpu",
+                       dt0=2.0, grow=1.5, dt_max=60.0)
+    meas = synthetic(p, {"gel.mu0": -2.0e5}, 0.5, 0, ("u", "mu"))[0]
+    r = invert(p, [DesignVariable("gel.mu0", -2.2e5, -4.0e5, -1.0e5)], meas, beta=0.0, fields=("u", "mu"),
+               max_iter=2, executor="serial", target={"gel.mu0": -2.0e5})
+    assert cli["values"] == r.values and cli["iterations"] == r.iterations == 2
+    assert cli["L"] == [h["L"] for h in r.history]
+
+
+def test_inverse_options_replace_the_files_values():
+    """What the command line gives wins over [inverse]; the rest comes from the file (times in
+    s, the L-curve's log-spaced range), then from the driver's defaults; without any design
+    variable the run is refused naming --var."""
+    from gelkernels.cli import _parser
+    from gelkernels.inverse.cli import DEFAULTS, scenario_arguments
+    from gelkernels.scenario import load_scenario, with_overrides
+
+    inv = load_scenario(INVERSE_FILE).inverse
+    a = scenario_arguments(_parser().parse_args(["lcurve", str(INVERSE_FILE), "--noise", "1.0"]), inv)
+    assert a.noise == 1.0 and a.seed == 0 and a.output_times == (180.0,) and (a.dt0, a.grow, a.dt_max) == (2.0, 1.5, 60.0)
+    assert a.synthetic == [("gel.mu0", -2.0e5)] and a.measurements is None
+    assert [v.path for v in a.var] == ["gel.mu0"] and a.var[0].start == -2.2e5
+    assert np.allclose(a.betas, [1e-4, 1e-3, 1e-2], rtol=1e-14) and a.tol == DEFAULTS["tol"]
+    a = scenario_arguments(_parser().parse_args(["inverse", str(INVERSE_FILE), "--times", "0.1", "--var",
+                                                 "gel.t_d=30:10:50", "--synthetic", "gel.t_d=35"]), inv)
+    assert a.output_times is None and a.times == [0.1] and [v.path for v in a.var] == ["gel.t_d"]
+    assert a.synthetic == [("gel.t_d", 35)]
+    bare = with_overrides(INVERSE_FILE, {"inverse": None})
+    with pytest.raises(ValueError, match="--var: no design variable"):
+        scenario_arguments(_parser().parse_args(["inverse", str(INVERSE_FILE)]), bare.inverse)
+
+
+@pytest.mark.parametrize("key, value, field", [
+    ("variables", [{"path": "gel.t_d", "start": 100.0, "lower": -5.0, "upper": 200.0}], "inverse.variables.0.lower"),
+    ("measurements", {"synthetic": {"gel.phi0": 1.5}}, "synthetic value gel.phi0"),
+])
+def test_inverse_file_bounds_checked_against_the_schema(key, value, field, tmp_path, capsys):
+    """[inverse] bounds and true values outside the schema's range of their path: exit 2 with
+    one line naming the field, before any solve or file is written."""
+    d = load_dict(INVERSE_FILE)
+    d["inverse"][key] = value
+    f = write(d, tmp_path / "inv.toml")
+    assert main(["inverse", str(f), "--out", str(tmp_path / "x.json"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert field in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize("case", ["seed_9_4", "seed_9_5"])
+def test_shipped_disk_scenarios_run_as_the_examples(case, backend, tmp_path):
+    """seed_9_4.toml and seed_9_5.toml (coarse meshes, outputs every 5 min) run by the entry
+    point of gelshell run (scenario.run) give the example scripts' run (examples/seed_9_4_disk.py,
+    seed_9_5_composite.py: the same file through their builders and seed_disks.run_disk) to
+    1e-12: control points and mu at every output, the monitored centre displacement and edge
+    reaction."""
+    sys.path.insert(0, str(ROOT / "examples"))
+    import seed_9_4_disk
+    import seed_9_5_composite
+    from seed_disks import run_disk
+
+    from gelkernels.scenario import run, with_overrides
+
+    scn, m = (seed_9_4_disk.build(backend, None, 4.0, n=4) if case == "seed_9_4"
+              else seed_9_5_composite.build(backend, None, n_u=2, n_v=(1, 1, 1)))
+    scn = with_overrides(scn, {"time.output_times": [300.0 * k for k in range(1, 13)]})
+    got = run(scn, backend=backend, results=tmp_path / "r.h5", quiet=True)
+    assert got.completed and got.figures == [str(tmp_path / f"{case}_force_displacement.png")]
+    out, res = run_disk(m, scn, "t", [], str(tmp_path), figures=False)
+    n = m.n_cp
+    with Results(got.results) as r:
+        assert list(r.times) == res.times and r.n_patches == len(m.surfaces)
+        for i, z in enumerate(res.states):
+            x = np.asarray(r.f["outputs/x"][i])[:n]
+            assert np.abs(x - z[:n, :3]).max() <= 1e-12 * np.abs(z[:n, :3]).max()
+            assert np.abs(r.mu(i)[:n] - z[:n, 3]).max() <= 1e-12 * np.abs(z[:n, 3]).max()
+        u, F = r.monitor()
+        assert all(np.array_equal(s.P, t.P) for s, t in zip(r.surfaces(), m.surfaces))
+    fd = out["force_displacement"]
+    assert np.allclose(u, fd["u_A_mm"], rtol=1e-12, atol=0) and np.allclose(F, fd["F_B_N"], rtol=1e-12, atol=0)
