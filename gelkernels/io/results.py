@@ -618,7 +618,7 @@ class Results:
 
     @property
     def n_patches(self):
-        """Patches of the sheet: 1, or the count of a multi-patch model (format 3)."""
+        """Patches of the sheet (F2): 1, or the count of a multi-patch model (format 3)."""
         return int(self.f["mesh"].attrs.get("n_patches", 1))
 
     def surface(self, i=None):
@@ -631,7 +631,8 @@ class Results:
         return self.surfaces(i)[0]
 
     def surfaces(self, i=None):
-        """The NurbsSurface of every patch at the initial configuration (i None) or output i."""
+        """The NurbsSurface of every patch (F2 mid-surface) at the initial configuration (i None)
+        or output i."""
         from gelkernels.nurbs.surface import NurbsSurface
 
         m, _ = self.mesh()
@@ -649,8 +650,8 @@ class Results:
         return out
 
     def monitor(self):
-        """(displacement [mm], support reaction [N]) per output of [output].monitor, or None for
-        a file written before format 3."""
+        """(displacement [mm], support reaction [N], F6) per output of [output].monitor, or None
+        for a file written before format 3."""
         if "monitor" not in self.f["outputs"]:
             return None
         mon = self._read("outputs/monitor")

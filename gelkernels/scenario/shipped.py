@@ -8,7 +8,8 @@ SCENARIO_DIR = Path(__file__).resolve().parents[2] / "examples" / "scenarios"
 
 
 def shipped_scenario(name):
-    """Path of the shipped scenario `name` (e.g. "seed_9_1"): examples/scenarios/<name>.toml of
+    """Path of the shipped scenario `name` (e.g. "seed_9_1", the seed cases with the sizes of
+    FORMULATION F9.7): examples/scenarios/<name>.toml of
     the source tree this package runs from; FileNotFoundError naming the path when it is not
     there (an installation without the repository's examples/)."""
     path = SCENARIO_DIR / f"{name}.toml"

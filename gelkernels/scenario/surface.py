@@ -60,8 +60,8 @@ def _nurbs_patch(g, degree, elements, lam):
 
 # --------------------------------------------------------------------------- multi-patch sheets (issue 16)
 def is_multi_patch(scn):
-    """Whether the scenario's sheet is built as a multi-patch model (a disk or 'patches';
-    docs/multipatch.md)."""
+    """Whether the scenario's sheet is built as a multi-patch model (a disk or 'patches': C1
+    inside each patch, F2, and C1 rows coupled across patches; docs/multipatch.md)."""
     return scn.geometry.type in ("disk", "patches")
 
 
@@ -77,7 +77,8 @@ def build_surfaces(scn):
 
 
 def sheet_quadrature_points(surfaces, ngauss=None):
-    """Where material fields are evaluated on a sheet of one or several patches: the patch's
+    """Where material fields are evaluated (the quadrature points of F4) on a sheet of one or
+    several patches: the patch's
     quadrature points, or the patches' points concatenated in patch order (parameters NaN, as
     ShellModel.quadrature_points gives them on a multi-patch model)."""
     from gelkernels.model.fields import QuadraturePoints, quadrature_points
