@@ -153,7 +153,7 @@ def test_inverse_options_replace_the_files_values():
     assert a.noise == 1.0 and a.seed == 0 and a.output_times == (180.0,) and (a.dt0, a.grow, a.dt_max) == (2.0, 1.5, 60.0)
     assert a.synthetic == [("gel.mu0", -2.0e5)] and a.measurements is None
     assert [v.path for v in a.var] == ["gel.mu0"] and a.var[0].start == -2.2e5
-    assert np.allclose(a.betas, [1e-4, 1e-3, 1e-2], rtol=1e-14) and a.tol == DEFAULTS["tol"]
+    assert np.allclose(a.betas, [1e-5, 1e-4, 1e-3, 1e-2, 1e-1], rtol=1e-14) and a.tol == DEFAULTS["tol"]
     a = scenario_arguments(_parser().parse_args(["inverse", str(INVERSE_FILE), "--times", "0.1", "--var",
                                                  "gel.t_d=30:10:50", "--synthetic", "gel.t_d=35"]), inv)
     assert a.output_times is None and a.times == [0.1] and [v.path for v in a.var] == ["gel.t_d"]
