@@ -19,6 +19,7 @@ gradient was computed from fewer batch members than asked (see its failures); 13
 """
 import argparse
 import json
+import logging
 import os
 import sys
 
@@ -307,6 +308,18 @@ _COMMANDS = {"run": _cmd_run, "design": _cmd_design, "sweep": _cmd_sweep, "expor
              "check": _cmd_check, "info": _cmd_info, "inverse": _cmd_inverse, "lcurve": _cmd_inverse}
 
 
+def _log_to_stderr(quiet):
+    """The package's log (the kernel frameworks' banners among it, backends/banner.py) on stderr:
+    INFO and above, only warnings with --quiet.  Set once per process."""
+    log = logging.getLogger("gelkernels")
+    if not any(getattr(h, "gelshell", False) for h in log.handlers):
+        h = logging.StreamHandler(sys.stderr)
+        h.gelshell = True
+        h.setFormatter(logging.Formatter("%(name)s: %(message)s"))
+        log.addHandler(h)
+    log.setLevel(logging.WARNING if quiet else logging.INFO)
+
+
 def main(argv=None):
     """Entry point of `gelshell`; returns the exit code (see the module docstring)."""
     from gelkernels.io.lock import LockHeldError
@@ -319,6 +332,7 @@ def main(argv=None):
         return int(exc.code or 0)
     if a.quiet:
         os.environ["GELSHELL_QUIET"] = "1"
+    _log_to_stderr(a.quiet)
     try:
         return _COMMANDS[a.command](a)
     except ScenarioError as exc:

@@ -5,6 +5,7 @@ import os
 import numpy as np
 import taichi as ti
 
+from ..banner import framework_output
 from .dialect import DIALECT
 
 _STATE = {"arch": None, "threads": None}
@@ -32,8 +33,9 @@ def _init(device, threads):
     kw = {}
     if device == "cpu" and threads:
         kw["cpu_max_num_threads"] = int(threads)
-    ti.init(arch=arch, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
-            log_level=os.environ.get("GELSHELL_TAICHI_LOG", "warn"), **kw)
+    with framework_output("taichi"):       # "[Taichi] Starting on arch=...": logged, not printed
+        ti.init(arch=arch, default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
+                log_level=os.environ.get("GELSHELL_TAICHI_LOG", "warn"), **kw)
     if device == "cuda" and ti.lang.impl.current_cfg().arch != ti.cuda:
         raise RuntimeError("taichi: no CUDA device available")
     _STATE["arch"] = device

@@ -3,7 +3,11 @@ neutral kernel source for Warp."""
 import numpy as np
 import warp as wp
 
+from ..banner import framework_output
 from .dialect import DIALECT
+
+#: what Warp's native library says on every machine without a CUDA driver (DEBUG when the CPU is asked for)
+NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"
 
 
 class WarpBackend:
@@ -16,7 +20,8 @@ class WarpBackend:
         wp.config.quiet = True
         if hasattr(wp, "LOG_WARNING"):      # newer Warp logs by level and ignores `quiet`
             wp.config.log_level = wp.LOG_WARNING
-        wp.init()
+        with framework_output("warp", debug=(NO_DRIVER,) if device == "cpu" else ()):
+            wp.init()
         if device.startswith("cuda") and not wp.is_cuda_available():
             raise RuntimeError("warp: no CUDA device available")
         self.device = device
