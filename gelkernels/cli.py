@@ -36,17 +36,44 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _common(p):
-    p.add_argument("--backend", default=None, help="taichi or warp, or a spec such as warp:cpu "
-                                                   "(default: scenario, $GELSHELL_BACKEND, taichi)")
-    p.add_argument("--device", default=None, help="cpu, cuda or cuda:N")
-    p.add_argument("--quiet", "-q", action="store_true", help="no progress bars or messages")
+_BACKEND_HELP = {
+    "scenario": "taichi or warp, or a spec such as warp:cpu (default: the scenario's [backend], $GELSHELL_BACKEND, "
+                "taichi)",
+    "restart": "taichi or warp, or a spec such as warp:cpu (default: the scenario's [backend], $GELSHELL_BACKEND, "
+               "taichi; with --restart the results file's)",
+    "info": "also initialise this backend (taichi, warp or a spec such as warp:cpu) and report its version",
+    "inverse": "taichi or warp, or a spec such as taichi:cpu, of every forward solve (default: warp)",
+}
+
+
+def _common(p, backend=None):
+    """--quiet, and --backend/--device with the help of `backend` (a key of _BACKEND_HELP;
+    None: the command uses no backend and takes neither)."""
+    if backend:
+        p.add_argument("--backend", default=None, help=_BACKEND_HELP[backend])
+        p.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: the backend spec's, else cpu)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bars, messages or framework banners")
+
+
+class _Version(argparse.Action):
+    """--version: the package version and the git commit of the source (computed only when asked)."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, help="print the version and source commit, and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib import metadata
+
+        from gelkernels.io.results import source_commit
+
+        print(f"gelshell {metadata.version('gelkernels')} (commit {source_commit() or 'unknown'})")
+        parser.exit(0)
 
 
 def _run_arguments(p, results_help, cont, cont_help, what, figures_help):
     """The arguments `run` and `design` share: SCENARIO, --results, --restart/--resume (`cont`)
     or --overwrite, --threads, --no-figures."""
-    p.add_argument("scenario")
+    p.add_argument("scenario", help="scenario file (TOML, docs/scenarios.md)")
     p.add_argument("--results", default=None, help=results_help)
     how = p.add_mutually_exclusive_group()
     how.add_argument(cont, action="store_true", help=cont_help)
@@ -59,15 +86,16 @@ def _run_arguments(p, results_help, cont, cont_help, what, figures_help):
 
 def _parser():
     ap = _Parser(prog="gelshell", description="Kirchhoff-Love gel shells from scenario files")
+    ap.add_argument("--version", action=_Version)
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("run", help="run a scenario and write its HDF5 results (and figures)")
     _run_arguments(p, "results file (default <output.directory>/<name>.h5)", "--restart",
                    "continue an interrupted run from its results file", "results file",
                    "the figures of [output].figures")
-    p.add_argument("--export", action="store_true", help="also write VTU/XDMF")
-    _common(p)
+    p.add_argument("--export", action="store_true", help="also write VTU/XDMF (as gelshell export does)")
+    _common(p, "restart")
     p = sub.add_parser("sweep", help="run a batch of scenario variants")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help="scenario file (TOML) the variants start from")
     p.add_argument("--set", action="append", default=[], metavar="PATH=V1,V2,...", required=True,
                    help="dotted path and comma-separated TOML values, e.g. material.chi=0.1,0.2")
     p.add_argument("--zip", action="store_true", help="take the value lists together instead of their product")
@@ -75,32 +103,37 @@ def _parser():
                    help="worker processes, 1..1024 (default: min(variants, CPUs))")
     p.add_argument("--out", default=None, help="output folder (default <output.directory>/<name>_sweep)")
     p.add_argument("--overwrite", action="store_true", help="replace variant results files that exist")
-    _common(p)
+    _common(p, "scenario")
     p = sub.add_parser("design", help="design a sheet's material field from a gel_design scenario (docs/design.md)")
     _run_arguments(p, "the design record (default <output.directory>/<name>.h5; the summary <stem>.json and figure "
                       "<stem>.png go next to it)", "--resume", "continue an interrupted design from its record",
                    "record", "the design figure")
     p.add_argument("--max-iter", type=bounded_int("max-iter", 0, 100000), default=None,
                    help="design iterations at most, 0..100000 (default design.optimizer.max_iter)")
-    _common(p)
+    _common(p, "scenario")
     p = sub.add_parser("export", help="VTU per output and an XDMF series from a results file")
-    p.add_argument("results")
-    p.add_argument("--out", default=None)
-    p.add_argument("--samples", type=int, nargs=2, default=None, metavar=("NU", "NV"))
-    p.add_argument("--format", default="vtu,xdmf")
+    p.add_argument("results", help="results file (HDF5) of gelshell run")
+    p.add_argument("--out", default=None, help="output folder (default <results folder>/<results stem>_export)")
+    p.add_argument("--samples", type=bounded_int("samples", 2, 1001), nargs=2, default=None, metavar=("NU", "NV"),
+                   help="surface samples along u and v, 2..1001 each (default the scenario's output.samples)")
+    p.add_argument("--format", default="vtu,xdmf", help="comma-separated: vtu (one file per output), xdmf (one "
+                                                       "time series, heavy data in a .h5 beside it); default both")
     _common(p)
     p = sub.add_parser("figures", help="figures from a results file")
-    p.add_argument("results")
-    p.add_argument("--out", default=None)
+    p.add_argument("results", help="results file (HDF5) of gelshell run")
+    p.add_argument("--out", default=None, help="output folder (default the results file's folder)")
     p.add_argument("--kinds", default=None, help="comma-separated: profiles, shape, force_displacement, fields "
-                                                 "(the material pattern on the flat sheet, when a field varies)")
+                                                 "(the material pattern on the flat sheet, when a field varies); "
+                                                 "default the scenario's output.figures")
     _common(p)
     p = sub.add_parser("check", help="validate a scenario file (nothing is compiled or run)")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help="scenario file (TOML)")
     _common(p)
     p = sub.add_parser("info", help="backends and devices found, versions; with RESULTS its summary")
-    p.add_argument("results", nargs="?", default=None, help="a results file to summarise and check")
-    _common(p)
+    p.add_argument("results", nargs="?", default=None, help="a results file to summarise and check: the run's state "
+                                                            "(complete, running, stopped or interrupted at step k), "
+                                                            "backend, device and source commit")
+    _common(p, "info")
     from gelkernels.inverse.cli import add_inverse_arguments, add_lcurve_arguments
 
     for name, what, add in (("inverse", "identify scenario parameters from measurements (F10)",
@@ -108,9 +141,9 @@ def _parser():
                             ("lcurve", "L-curve of the regularisation weight beta (F10)", add_lcurve_arguments)):
         p = sub.add_parser(name, help=what, description="Design variables and --synthetic/--fixed "
                            "paths are dotted scenario paths, e.g. gel.mu0, gel.mu_i, material.chi, bc.0.value.")
-        p.add_argument("scenario")
+        p.add_argument("scenario", help="scenario file (TOML) of the forward problem")
         add(p, standalone=False)
-        _common(p)
+        _common(p, "inverse")
     return ap
 
 
@@ -141,6 +174,7 @@ def _parse_values(text):
 
 def _cmd_run(a):
     from gelkernels.scenario import run
+    from gelkernels.scenario.run import ALREADY_COMPLETE
     from gelkernels.scenario.limits import check_cli_path
 
     if a.results is not None:
@@ -148,6 +182,11 @@ def _cmd_run(a):
     out = run(a.scenario, backend=a.backend, device=a.device, results=a.results, restart=a.restart,
               quiet=a.quiet, figures=not a.no_figures, export=True if a.export else None, threads=a.threads,
               overwrite=a.overwrite)
+    if out.message == ALREADY_COMPLETE:
+        if not a.quiet:
+            print(f"{out.results} is already complete ({out.n_steps} steps): nothing to restart (--overwrite runs it "
+                  "again)")
+        return EXIT_OK
     if not a.quiet:
         for p in out.figures + out.exports:
             print(f"wrote {p}")
@@ -213,12 +252,24 @@ def _cmd_design(a):
     return EXIT_OK
 
 
-def _cmd_export(a):
-    from gelkernels.io.export import export_results
+def _open_verified(path):
+    """Results(path) after checking all its checksums and digests (a damaged or corrupted file
+    is refused, exit 2, before anything is written); a file that a killed run left flagged open
+    for writing then has its flags cleared, so that any HDF5 reader opens it (ParaView, plain
+    h5py.File; integrity.clear_open_flags: not while a live run writes it)."""
+    from gelkernels.io.integrity import clear_open_flags
     from gelkernels.io.results import Results
 
-    with Results(a.results) as r:
-        r.verify()          # a damaged or corrupted file is refused (exit 2) before anything is written
+    with Results(path) as r:
+        r.verify()
+    clear_open_flags(path)
+    return Results(path)
+
+
+def _cmd_export(a):
+    from gelkernels.io.export import export_results
+
+    with _open_verified(a.results) as r:
         samples = tuple(a.samples or r.scenario["output"]["samples"])
     paths = export_results(a.results, a.out, samples, tuple(f.strip() for f in a.format.split(",") if f.strip()))
     if not a.quiet:
@@ -229,10 +280,8 @@ def _cmd_export(a):
 
 def _cmd_figures(a):
     from gelkernels.io.figures import DEFAULT_KINDS, make_figures
-    from gelkernels.io.results import Results
 
-    with Results(a.results) as r:
-        r.verify()
+    with _open_verified(a.results) as r:
         kinds = a.kinds.split(",") if a.kinds else (r.scenario["output"]["figures"]
                                                     or DEFAULT_KINDS["gel" if r.is_gel else "shell"])
     paths = make_figures(a.results, a.out or os.path.dirname(os.path.abspath(a.results)), kinds)
@@ -269,14 +318,18 @@ def _cmd_info(a):
 
 
 def _results_summary(path):
-    """`gelshell info RESULTS`: what a results file holds, after checking all its checksums."""
-    from gelkernels.io.results import Results
-
-    with Results(path) as r:
-        r.verify()
+    """`gelshell info RESULTS`: what a results file holds and what became of its run (complete,
+    running, stopped or interrupted at step k), where it ran (backend, device, threads) and
+    from which source commit, after checking all its checksums."""
+    with _open_verified(path) as r:
+        times = r.times if r.is_gel else r.load_factors
         return {"results": path, "name": r.name, "kind": r.kind, "format_version": r.format_version,
-                "completed": r.completed, "message": r.message, "n_steps": r.n_steps, "n_outputs": r.n_outputs,
-                "backend": r.info["backend"], "device": r.info["device"], "checksums": "ok"}
+                **r.run_state(), "completed": r.completed, "n_outputs": r.n_outputs,
+                ("output_times_s" if r.is_gel else "output_load_factors"): [float(t) for t in times],
+                "backend": r.info["backend"], "device": r.info["device"],
+                **({"threads": r.info["threads"] or "all"} if r.info["backend"] == "taichi" else {}),
+                "commit": r.info["versions"].get("commit"), "gelkernels": r.info["versions"].get("gelkernels"),
+                "created": r.info["created"], "checksums": "ok"}
 
 
 def _cmd_inverse(a):
@@ -286,6 +339,7 @@ def _cmd_inverse(a):
     from gelkernels.backends import parse_spec
     from gelkernels.inverse.cli import cli_inverse, cli_lcurve
     from gelkernels.scenario import load_scenario, with_overrides
+    from gelkernels.scenario.limits import check_cli_path
 
     scn = load_scenario(a.scenario)
     for v in a.var:
@@ -295,6 +349,10 @@ def _cmd_inverse(a):
     a.backend = f"{name}:{dev}"
     a.problem = "scenario"
     a.option = [*a.option, ("scenario", os.path.abspath(a.scenario))]
+    if a.out is None:
+        a.out = os.path.join(scn.output.directory, f"{scn.name}_{a.command}.json")
+    else:
+        check_cli_path(a.out, "--out")
     rc = (cli_inverse if a.command == "inverse" else cli_lcurve)(a)
     return EXIT_OK if rc is None else int(rc)
 

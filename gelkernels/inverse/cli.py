@@ -49,7 +49,7 @@ def _common(p, standalone=True):
     if standalone:
         p.add_argument("--problem", required=True,
                        help="registered builder (seed_9_1, seed_9_2, seed_9_3, scenario) or module:function")
-        p.add_argument("--backend", default="warp:cpu")
+        p.add_argument("--backend", default="warp:cpu", help="backend spec of every forward solve (default warp:cpu)")
     p.add_argument("--option", type=_kv, action="append", default=[], help="builder option KEY=VALUE")
     p.add_argument("--fixed", type=_kv, action="append", default=[], help="fixed design-path value PATH=VALUE")
     p.add_argument("--times", type=float, nargs="+", default=[1.0], help="measurement times [h]")
@@ -59,17 +59,23 @@ def _common(p, standalone=True):
     p.add_argument("--synthetic", type=_kv, action="append", default=[],
                    help="true value PATH=VALUE for experiment-like data (instead of --measurements)")
     p.add_argument("--noise", type=float, default=0.5, help="noise half-width a of eta ~ U[-a, a] [percent]")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fields", default="u,mu")
-    p.add_argument("--components", default="xyz")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the synthetic noise (default 0)")
+    p.add_argument("--fields", default="u,mu", help="measured fields, comma-separated: u (displacement), mu "
+                                                    "(chemical potential); default u,mu")
+    p.add_argument("--components", default="xyz", help="measured displacement components (default xyz)")
     p.add_argument("--gradient", choices=["fd", "adjoint"], default="fd",
                    help="fd: finite differences (n + 1 forward solves per iteration, one batch); adjoint: one "
                         "forward solve and one adjoint sweep per iteration (model.mu0, prescribed displacements, "
                         "material scalars; docs/inverse.md)")
-    p.add_argument("--fd", choices=["forward", "central"], default="forward")
-    p.add_argument("--fd-step", type=float, default=0.01)
-    p.add_argument("--tol", type=float, default=1e-3)
-    p.add_argument("--max-iter", type=bounded_int("max-iter", 1, 100000), default=30)
+    p.add_argument("--fd", choices=["forward", "central"], default="forward",
+                   help="finite-difference scheme of --gradient fd (default forward)")
+    p.add_argument("--fd-step", type=float, default=0.01,
+                   help="finite-difference step relative to each variable's value, Delta s = fd_step * |s| (its "
+                        "scale where s = 0; default 0.01, F10)")
+    p.add_argument("--tol", type=float, default=1e-3, help="stop when the objective changes by at most tol of its "
+                                                           "first value, |L_i - L_(i-1)| / L_0 (default 1e-3)")
+    p.add_argument("--max-iter", type=bounded_int("max-iter", 1, 100000), default=30,
+                   help="MMA iterations at most, 1..100000 (default 30)")
     p.add_argument("--executor", default="serial", help="serial | process | a registered runner")
     p.add_argument("--workers", type=bounded_int("workers", 1, 1024), default=None, help="worker processes, 1..1024")
     p.add_argument("--dt0", type=float, default=StepGrid.dt0, help="first step of the planned grid [s]")
@@ -77,21 +83,22 @@ def _common(p, standalone=True):
     p.add_argument("--dt-max", type=float, default=StepGrid.dt_max, help="largest step [s]")
     p.add_argument("--results", help="HDF5 file of the per-iteration records")
     p.add_argument("--resume", action="store_true", help="continue the run recorded in --results")
-    p.add_argument("--out", help="JSON summary")
+    p.add_argument("--out", help="JSON summary (gelshell: default <output.directory>/<name>_<command>.json)")
 
 
 def add_inverse_arguments(parser, standalone=True):
     """Arguments of `inverse` (one inverse run at a given beta)."""
     _common(parser, standalone)
-    parser.add_argument("--beta", type=float, default=0.0)
+    parser.add_argument("--beta", type=float, default=0.0, help="Tikhonov weight beta of Eq. 104 (default 0)")
     return parser
 
 
 def add_lcurve_arguments(parser, standalone=True):
     """Arguments of `lcurve` (the residual L-curve over --betas, knee chosen automatically)."""
     _common(parser, standalone)
-    parser.add_argument("--betas", type=float, nargs="+", default=list(np.logspace(-5, 1, 7)))
-    parser.add_argument("--figure", help="PNG of the L-curve")
+    parser.add_argument("--betas", type=float, nargs="+", default=list(np.logspace(-5, 1, 7)),
+                        help="regularisation weights of the L-curve points (default 1e-5 ... 10, 7 values)")
+    parser.add_argument("--figure", help="PNG of the L-curve (default: none)")
     return parser
 
 

@@ -28,7 +28,7 @@ import struct
 import h5py
 import numpy as np
 
-from .lock import is_locked
+from .lock import LockHeldError, ResultsLock, is_locked
 
 SIGNATURE = b"\x89HDF\r\n\x1a\n"
 LIVE_WRITER_ATTEMPTS = 12
@@ -123,14 +123,19 @@ def _hdf5_library():
 _LIB = []
 
 
-def _swmr_open(path, attempts):
-    """Open `path` in SWMR read mode with at most `attempts` reads of a metadata block."""
+def _lib():
     if not _LIB:
         _LIB.append(_hdf5_library())
+    return _LIB[0]
+
+
+def _swmr_open(path, attempts):
+    """Open `path` in SWMR read mode with at most `attempts` reads of a metadata block."""
+    lib = _lib()
     fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
     fapl.set_libver_bounds(h5py.h5f.LIBVER_LATEST, h5py.h5f.LIBVER_LATEST)
-    if _LIB[0] is not None:
-        _LIB[0].H5Pset_metadata_read_attempts(fapl.id, attempts)
+    if lib is not None:
+        lib.H5Pset_metadata_read_attempts(fapl.id, attempts)
     fid = h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDONLY | h5py.h5f.ACC_SWMR_READ, fapl=fapl)
     return h5py.File(fid)
 
@@ -151,6 +156,42 @@ def open_results(path):
         return _swmr_open(path, attempts)
     except OSError as exc:
         raise ResultsFileError(f"results file {path} is damaged or unreadable: {exc}") from None
+
+
+def opens_plainly(path):
+    """True when `h5py.File(path, "r")` opens the file (no writer left it flagged open)."""
+    try:
+        h5py.File(os.fspath(path), "r").close()
+    except OSError:
+        return False
+    return True
+
+
+def clear_open_flags(path):
+    """Clear the "open for writing" flags that a killed run's writer left in the superblock of
+    results file `path` (what HDF5's h5clear does), so that any HDF5 reader opens it, plain
+    `h5py.File(path, "r")` and ParaView included.  Only for a file no live run writes: the
+    results lock is taken for the moment it takes (a live holder: nothing is done).  Callers
+    verify the file first (Results.verify); gelshell export, figures and info do.  Returns True
+    when flags were cleared, False when there were none, a live run holds the file, or this
+    HDF5 build cannot clear them (the file still opens through open_results)."""
+    path = os.fspath(path)
+    if opens_plainly(path):
+        return False
+    lib = _lib()
+    if lib is None or not hasattr(lib, "H5Pset"):
+        return False
+    try:
+        with ResultsLock(path, warn=lambda msg: None):
+            fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+            lib.H5Pset.argtypes = [ctypes.c_int64, ctypes.c_char_p, ctypes.c_void_p]
+            flag = ctypes.c_uint32(1)     # hbool_t "true", whether it is 1 or 4 bytes (little-endian)
+            if lib.H5Pset(fapl.id, b"clear_status_flags", ctypes.byref(flag)) < 0:
+                return False
+            h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDWR, fapl=fapl).close()
+    except (LockHeldError, OSError):
+        return False
+    return opens_plainly(path)
 
 
 def digest_arrays(*arrays):

@@ -96,9 +96,27 @@ def versions(model=None):
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = None
+    out["commit"] = source_commit()
     if model is not None:
         out["backend"] = f"{model.backend.name} {model.backend.version}"
     return out
+
+
+def source_commit():
+    """The git commit of the gelkernels source that runs ('<sha>', '<sha>-dirty' with local
+    changes to tracked files), or None outside a git checkout or without git."""
+    import subprocess
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        sha = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        if sha.returncode:
+            return None
+        dirty = subprocess.run(["git", "-C", here, "diff-index", "--quiet", "HEAD", "--"], capture_output=True,
+                               timeout=10).returncode
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha.stdout.strip() + ("-dirty" if dirty else "")
 
 
 def _check_free(path, need):
@@ -547,6 +565,30 @@ class Results:
                                                     f"(slot {k}) holds non-finite values")
                 raise ResultsIntegrityError(self.path, "checkpoint (z, phi, state)",
                                             f"slot {k} does not match its SHA-256 digest")
+
+    def run_state(self):
+        """What became of the run (`gelshell info FILE`): {"state": "complete" | "running" |
+        "stopped" | "interrupted", "steps": finished steps, "last": time [s] or load factor
+        of the last finished step, "message": why it stopped, "next": what to do next}.
+        "running": a live run holds the results lock; "stopped": the run ended without
+        completing and said why; "interrupted": it was killed (the file was never closed)."""
+        from .lock import is_locked, read_holder
+
+        n = self.n_steps
+        last = float(self.f["steps/t" if self.is_gel else "steps/load_factor"][n - 1]) if n else None
+        out = {"state": None, "steps": n, "last": last, "message": self.message}
+        again = "--restart" if self.is_gel else "--overwrite (static runs are not restartable)"
+        if self.completed:
+            out.update(state="complete", next="nothing: the run is complete")
+        elif is_locked(self.path):
+            pid, host = read_holder(self.path)
+            out.update(state="running", next=f"wait: pid {pid} on host {host} is writing it")
+        elif out["message"]:
+            out.update(state="stopped", next=f"fix the cause, then gelshell run SCENARIO {again}")
+        else:
+            out.update(state="interrupted", message="killed (the file was never closed)",
+                       next=f"gelshell run SCENARIO {again}")
+        return out
 
     def x(self, i=-1):
         """Control points (n_cp, 3) at output i."""

@@ -24,6 +24,10 @@ from .build import build_model, newton_options, transient_arguments
 from .schema import GelScenario, load_scenario
 
 
+#: RunOutcome.message of a restart on a results file that is already complete (nothing is run)
+ALREADY_COMPLETE = "already complete"
+
+
 class RestartError(ValueError):
     """A results file cannot be continued by this scenario/backend."""
 
@@ -70,8 +74,27 @@ def _check_same_backend(old, model, threads):
     there = (old.info["backend"], old.info["device"], old.info["threads"])
     if here != there:
         raise RestartError(f"restart: {old.path} was computed on {there[0]}:{there[1]} (threads {there[2] or 'all'}), "
-                           f"this run is on {here[0]}:{here[1]} (threads {here[2] or 'all'}); pass the same "
-                           "--backend/--device/--threads")
+                           f"this run asks for {here[0]}:{here[1]} (threads {here[2] or 'all'}); a restart continues "
+                           "where the file was computed: leave out --backend/--device/--threads (they are read from "
+                           "the file), or start over with --overwrite")
+
+
+def _where_it_ran(old, scn, backend, device, threads):
+    """backend, device and threads of a restart: what the command line gives, the rest from the
+    results file (a restart continues bitwise only where the file was computed), so
+    `--restart` needs no repeated --backend; a real conflict is refused later by
+    _check_same_backend.  The file's device must exist here (DeviceError otherwise)."""
+    from gelkernels.backends import parse_spec
+
+    there = old.info
+    if backend is None:
+        backend, device = there["backend"], device or there["device"]
+    elif device is None and ":" not in backend and parse_spec(backend)[0] == there["backend"]:
+        device = there["device"]
+    if threads is None and there["backend"] == "taichi" and there["threads"]:
+        threads = there["threads"]
+    check_device(scn, backend, device)
+    return backend, device, threads
 
 
 def check_device(scn, backend=None, device=None):
@@ -137,9 +160,14 @@ def _run_locked(scn, path, backend, device, restart, quiet, figures, export, thr
             old.close()
             raise
         if old.completed:
-            out = RunOutcome(path, True, "already complete", old.n_steps, old.n_steps)
+            out = RunOutcome(path, True, ALREADY_COMPLETE, old.n_steps, old.n_steps)
             old.close()
             return out
+        try:
+            backend, device, threads = _where_it_ran(old, scn, backend, device, threads)
+        except ValueError:
+            old.close()
+            raise
     elif restart and not quiet:
         print(f"restart: {path} does not exist; starting from t = 0")
     t_wall = time.perf_counter()
@@ -185,7 +213,26 @@ def _run_locked(scn, path, backend, device, restart, quiet, figures, export, thr
     if not quiet:
         print(f"{scn.name}: {'completed' if res.completed else 'NOT completed: ' + res.message}; "
               f"{n_steps} steps ({done_before} before restart), {out.wall_s:.1f} s; results {path}")
+        if scn.output.monitor.reference is not None:
+            print(monitor_report(path))
     return out
+
+
+def monitor_report(path):
+    """One line: the monitored displacement ([output].monitor) at the last output of results
+    `path` beside its reference value and their relative difference."""
+    from gelkernels.io.figures import force_displacement
+    from gelkernels.io.results import Results
+
+    with Results(path) as r:
+        mon = r.scenario["output"]["monitor"]
+        if not r.n_outputs:
+            return f"monitor: no output yet (reference {mon['reference']:.6g} mm)"
+        d = force_displacement(r)[0][-1]
+    ref = mon["reference"]
+    rel = f", {100 * (d / ref - 1):+.3f}%" if ref else ""
+    return (f"monitor: u_{mon['component']} at (u, v) = ({mon['point'][0]:g}, {mon['point'][1]:g}) = {d:.6g} mm "
+            f"(reference {ref:.6g} mm{rel})")
 
 
 def _close_writer(writer, finished):
@@ -232,22 +279,16 @@ def default_figures(scn):
 def _run_transient(scn, model, linear, writer, start, quiet):
     from solvers.transient import solve_transient
 
-    from gelkernels.io.progress import progress
+    from gelkernels.io.progress import StepBar
 
     kw = transient_arguments(scn)
     kw["linear_solver"] = linear
-    t_end = kw["t_end"]
-    bar = progress(total=t_end, desc=scn.name, unit="s", quiet=quiet, initial=start.t if start else 0.0)
     count = [start.n_steps if start else 0]
+    with StepBar(kw["t_end"], scn.name, start.t if start else 0.0, quiet) as bar:
+        def on_step(rec):
+            writer.step(rec)
+            count[0] = rec.state.n_steps
+            bar(rec)
 
-    def on_step(rec):
-        writer.step(rec)
-        count[0] = rec.state.n_steps
-        bar.update(rec.state.t - bar.n)
-        bar.set_postfix(dt=f"{rec.step:.3g}", newton=rec.newton.iterations, refresh=False)
-
-    try:
         res = solve_transient(model, on_step=on_step, start=start, **kw)
-    finally:
-        bar.close()
     return res, count[0]

@@ -501,6 +501,9 @@ class Monitor(_Model):
     point: Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=2, max_length=2)] = Field(
         default=[0.5, 0.5], description="parameter point (u, v) in [0, 1]^2 of the displacement")
     component: Axis = "z"
+    reference: Optional[float] = Field(default=None, description=(
+        "expected displacement [mm] of the monitor point in `component` at the last output; gelshell run "
+        "prints the computed value beside it"))
 
 
 FigureKind = Literal["profiles", "shape", "force_displacement", "fields"]
