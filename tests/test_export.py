@@ -67,6 +67,19 @@ def test_vtu_and_xdmf_read_back(results, tmp_path):
     assert th.max() > 1.004 * T and np.corrcoef(th, ph)[0, 1] < -0.9
 
 
+def test_exported_phi_stays_within_the_quadrature_values(results, tmp_path):
+    """The exported phi (and J = 1/phi) of every output lies within the range of the stored
+    quadrature-point values, also in the layer at the solvent edge (the consistent L2 projection
+    overshot there; issue 16, item 7), on a fine sample grid."""
+    paths = export_results(results, tmp_path / "vtk", samples=(61, 41), formats=("vtu",))
+    with Results(results) as r:
+        for i, p in enumerate(sorted(paths)):
+            q = r.phi(i)
+            phi = meshio.read(p).point_data["phi"]
+            assert q.min() <= phi.min() and phi.max() <= q.max(), (i, phi.min(), q.min(), phi.max(), q.max())
+        assert np.ptp(r.phi(-1)) > 0.01                   # the last output does have a layer (old: 8e-4 below)
+
+
 def test_figures_from_results_and_arrays(results, tmp_path):
     paths = make_figures(results, tmp_path, ["profiles", "shape", "force_displacement"])
     assert [p.rsplit("_", 1)[-1] for p in paths] == ["profiles.png", "shape.png", "displacement.png"]

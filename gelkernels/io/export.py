@@ -5,8 +5,14 @@ Point data (gel runs): displacement [mm], phi [-], mu [N mm/mol], J = 1/phi (vol
 ratio from the dry state, F3/F9.5), thickness [mm] (current thickness T_d lambda_3 with the
 incompressible thickness stretch lambda_3 = sqrt(det A_hat / det a) / phi, F3) and the material
 fields G [MPa], chi and dry_thickness T_d [mm] (docs/scenarios.md, "Material fields").  Static
-shell runs: displacement and dry_thickness.  phi lives at quadrature points; it is carried to the samples by its
-L2 projection (parametric measure) onto the patch's spline space, the nodal mu by the basis.
+shell runs: displacement and dry_thickness.  phi and the material fields live at quadrature
+points; they reach the samples by bilinear interpolation on the tensor grid of the patch's
+quadrature points in the parameter domain (constant beyond the outermost points, within half a
+Gauss spacing of the boundary), the nodal mu by the basis.  Each exported value is a convex
+combination of stored values, so phi stays within [min phi_q, max phi_q] and J = 1/phi within
+the range of 1/phi_q, and a constant is reproduced exactly.  The L2 projection onto the spline
+space used before overshot in the steep layer at a solvent edge (exported phi 0.0805 against a
+smallest quadrature value of 0.1104, J 12.4 against 9.06; issue 16, item 7).
 VTU files hold the deformed points; the XDMF series holds the initial points and the
 displacement (ParaView: "Warp By Vector").
 """
@@ -14,7 +20,6 @@ import os
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 
 def sample_grid(samples):
@@ -45,22 +50,29 @@ class Sampler:
         self.attrs = attrs
         self.Bs = _basis_matrix(self.ref, self.u, self.v)
         uv = mesh["uv"].reshape(-1, 2)
-        Bq = _basis_matrix(self.ref, uv[:, 0], uv[:, 1])
-        W = sp.diags(mesh["wq"].ravel())
-        self._Bq_t_W = (Bq.T @ W).tocsr()
-        self._mass = spla.splu((self._Bq_t_W @ Bq).tocsc())
+        self._grid = [np.unique(np.round(uv[:, k], 12), return_inverse=True) for k in (0, 1)]
+        (gu, self._iu), (gv, self._iv) = self._grid
+        if gu.size * gv.size != uv.shape[0]:
+            raise ValueError(f"export: the {uv.shape[0]} quadrature points do not form a tensor grid "
+                             f"({gu.size} x {gv.size})")
+        self._at = np.column_stack([np.clip(self.u, gu[0], gu[-1]), np.clip(self.v, gv[0], gv[-1])])
         _, Su, Sv = self.ref.evaluate(self.u, self.v, 1)
         self.detA = _det_metric(Su, Sv)
         self.X = self.ref.evaluate(self.u, self.v)
         self.material = self.material_fields()
 
-    def project(self, q):
-        """Values at the sample points of the L2 projection of quadrature-point data q (E, G)."""
-        coef = self._mass.solve(self._Bq_t_W @ np.asarray(q, dtype=float).ravel())
-        return self.Bs @ coef
+    def at_samples(self, q):
+        """Values at the sample points of quadrature-point data q (E, G): bilinear on the grid of
+        quadrature points, so within [q.min(), q.max()] (module docstring)."""
+        from scipy.interpolate import RegularGridInterpolator
+
+        (gu, _), (gv, _) = self._grid
+        g = np.empty((gu.size, gv.size))
+        g[self._iu, self._iv] = np.asarray(q, dtype=float).ravel()
+        return RegularGridInterpolator((gu, gv), g, method="linear")(self._at)
 
     def material_fields(self):
-        """The material fields at the samples, by the same L2 projection as phi (a constant is
+        """The material fields at the samples, by the same interpolation as phi (a constant is
         reproduced exactly): G and chi (gel runs) and dry_thickness [mm]; {} for a file
         without the material table (written before issue 13)."""
         table = self.r.material()
@@ -68,14 +80,14 @@ class Sampler:
             return {}
         names = (("G", "modulus"), ("chi", "chi"), ("dry_thickness", "dry_thickness")) if self.r.is_gel else \
             (("dry_thickness", "dry_thickness"),)
-        return {out: self.project(table[key]) for out, key in names}
+        return {out: self.at_samples(table[key]) for out, key in names}
 
     def fields(self, i):
         """(deformed points, point data dict) of output i; the material fields ride along."""
         S, Su, Sv = self.r.surface(i).evaluate(self.u, self.v, 1)
         data = {"displacement": S - self.X, **self.material}
         if self.r.is_gel:
-            phi = self.project(self.r.phi(i))
+            phi = self.at_samples(self.r.phi(i))
             deta = _det_metric(Su, Sv)
             lam0 = float(self.attrs["lambda0"])
             T_d = self.material.get("dry_thickness", float(self.attrs["dry_thickness"]))
