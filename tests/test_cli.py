@@ -35,7 +35,7 @@ def test_run_export_info_end_to_end(short, tmp_path):
                   cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     res = tmp_path / "run" / "s.h5"
-    figs = [tmp_path / "run" / "small_sheet_profiles.png", tmp_path / "run" / "small_sheet_shape.png"]
+    figs = [tmp_path / "run" / "s.profiles.png", tmp_path / "run" / "s.shape.png"]
     assert res.exists() and all(f.stat().st_size > 10_000 for f in figs)
     assert "completed" in r.stdout
     assert "small_sheet: " in r.stderr and "s/s, dt=" in r.stderr          # the progress bar over time
@@ -48,7 +48,7 @@ def test_run_export_info_end_to_end(short, tmp_path):
     assert sorted(os.listdir(tmp_path / "vtk")) == ["s_000.vtu", "s_001.vtu", "s_series.h5", "s_series.xdmf"]
     assert main(["figures", str(res), "--out", str(tmp_path / "figs"), "--kinds", "shape,force_displacement",
                  "--quiet"]) == 0
-    assert sorted(os.listdir(tmp_path / "figs")) == ["small_sheet_force_displacement.png", "small_sheet_shape.png"]
+    assert sorted(os.listdir(tmp_path / "figs")) == ["s.force_displacement.png", "s.shape.png"]
     assert main(["check", str(short), "--quiet"]) == 0
     assert main(["--help"]) == 0 and main(["run"]) == 2          # argparse usage error
     r = _gelshell("info", cwd=tmp_path)

@@ -3,6 +3,7 @@ series back with the expected point data and sizes, the values are consistent (J
 mu = mu_bar(t) on the solvent edge, VTU points = XDMF points + displacement, thickness of the
 unswollen state = T), and the figure functions write their files."""
 import math
+import os
 
 import meshio
 import numpy as np
@@ -82,7 +83,8 @@ def test_exported_phi_stays_within_the_quadrature_values(results, tmp_path):
 
 def test_figures_from_results_and_arrays(results, tmp_path):
     paths = make_figures(results, tmp_path, ["profiles", "shape", "force_displacement"])
-    assert [p.rsplit("_", 1)[-1] for p in paths] == ["profiles.png", "shape.png", "displacement.png"]
+    assert [os.path.basename(p) for p in paths] == ["sheet.profiles.png", "sheet.shape.png",
+                                                    "sheet.force_displacement.png"]
     for p in paths:
         assert (tmp_path / p).stat().st_size > 10_000
     with Results(results) as r:
@@ -97,3 +99,88 @@ def test_figures_from_results_and_arrays(results, tmp_path):
         plot_lcurve([1.0, 0.5], [0.1, 0.2], [1.0, 0.1], 5, tmp_path / "x.png")
     with pytest.raises(ValueError, match="finite and > 0"):
         plot_lcurve([1.0, float("nan")], [0.1, 0.2], [1.0, 0.1], 0, tmp_path / "x.png")
+
+
+# ------------------------------------------------------------------ figures a reader can use (issue 16, item 5)
+@pytest.fixture
+def drawn(monkeypatch):
+    """The matplotlib figures the figure functions save, in order."""
+    from matplotlib.figure import Figure
+
+    figs = []
+    save = Figure.savefig
+
+    def keep(self, *a, **k):
+        figs.append(self)
+        return save(self, *a, **k)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return figs
+
+
+def _panels(fig):
+    return [a for a in fig.axes if a.name == "3d"]
+
+
+def test_shape_panels_every_output_one_equal_scale_in_mm(results, tmp_path, drawn):
+    from gelkernels.io.figures import plot_shape
+
+    plot_shape(results, tmp_path / "s.png")
+    panels = _panels(drawn[-1])
+    with Results(results) as r:
+        assert len(panels) == r.n_outputs == 3                       # every output time is drawn
+    lims = [(a.get_xlim(), a.get_ylim(), a.get_zlim()) for a in panels]
+    assert all(np.allclose(lm, lims[0]) for lm in lims)               # one length scale for all panels
+    for a in panels:
+        ext = np.array([hi - lo for lo, hi in (a.get_xlim(), a.get_ylim(), a.get_zlim())])
+        box = np.asarray(a.get_box_aspect())
+        assert np.allclose(box / box[0], ext / ext[0], rtol=1e-9)    # equal aspect ratio
+        assert (a.get_xlabel(), a.get_ylabel(), a.get_zlabel()) == ("x [mm]", "y [mm]", "z [mm]")
+        assert ext[0] == pytest.approx(4.0, rel=0.1)                   # the sheet fills its box (mm, no margin)
+
+
+def test_small_displacements_are_magnified_and_said_so():
+    from gelkernels.io.figures import magnification
+
+    X = np.array([[0.0, 0.0, 0.0], [50.0, 30.0, 10.0]])
+    assert magnification(X, [np.full((2, 3), 3e-5)]) == 100000.0          # Scordelis-Lo at load factor 1e-4
+    assert magnification(X, [np.full((2, 3), 2.0)]) == 1.0                # a swelling sheet: as it is
+
+
+def test_profiles_against_position_in_mm(results, tmp_path, drawn):
+    from gelkernels.io.figures import plot_profiles
+
+    plot_profiles(results, tmp_path / "p.png")
+    ax = drawn[-1].axes[0]
+    assert "[mm]" in ax.get_xlabel() and "parameter" not in ax.get_xlabel()
+    with Results(results) as r:
+        assert len(ax.get_lines()) == r.n_outputs                       # every output time
+    x = np.concatenate([ln.get_xdata() for ln in ax.get_lines()])
+    assert 3.5 < x.max() <= 4.0 and x.min() >= 0.0                      # along the 4 mm sheet, not u in [0, 1]
+
+
+def test_one_point_force_displacement_is_skipped(tmp_path, caplog):
+    import logging
+    from types import SimpleNamespace
+
+    from gelkernels.io.figures import plot_force_displacement
+
+    with caplog.at_level(logging.INFO, logger="gelkernels.io.figures"):
+        assert plot_force_displacement(SimpleNamespace(n_outputs=1, name="roof"), tmp_path / "fd.png") is None
+    assert not (tmp_path / "fd.png").exists() and "skipped: 1 output (a curve needs two)" in caplog.text
+
+
+def test_history_ticks_are_integers(tmp_path, drawn):
+    plot_history({"objective": [1.0, 0.5, 0.2], "x": [1.0, 1.5, 1.7]}, tmp_path / "h.png")
+    ticks = drawn[-1].axes[-1].get_xticks()
+    assert len(ticks) >= 2 and np.all(ticks == np.round(ticks))
+
+
+def test_run_figures_never_take_an_example_figure_name():
+    """gelshell run writes <results stem>.<kind>.png; the examples write <name>_profiles.png,
+    <name>_shapes.png, <name>_force_displacement.png: the names differ for every kind."""
+    from gelkernels.io.figures import _KINDS, figure_path
+
+    ours = {os.path.basename(figure_path("out/seed_9_1.h5", "out", k)) for k in _KINDS}
+    assert ours == {f"seed_9_1.{k}.png" for k in _KINDS}
+    assert not ours & {f"seed_9_1_{k}.png" for k in ("profiles", "shapes", "shape", "force_displacement", "fields")}

@@ -68,7 +68,7 @@ def test_spline_field_in_results_export_and_figures(backend, tmp_path):
     dry_thickness, and `gelshell figures` draws the pattern."""
     scn = load_scenario(write(_short({"shear_modulus": G_SPLINE}), tmp_path / "g.toml"))
     out = run(scn, backend=backend, results=tmp_path / "g.h5", quiet=True)
-    assert out.completed and any(p.endswith("small_sheet_fields.png") for p in out.figures)
+    assert out.completed and any(p.endswith("g.fields.png") for p in out.figures)
     m = build_model(scn, backend=backend)
     f = SplineField(2, 2, KNOTS, KNOTS, G_SPLINE["coefficients"])
     with Results(out.results) as r:
@@ -85,7 +85,7 @@ def test_spline_field_in_results_export_and_figures(backend, tmp_path):
     assert np.allclose(vtu.point_data["dry_thickness"], m.section.dry_thickness, rtol=1e-13)
     figs = tmp_path / "figs"
     assert main(["figures", out.results, "--out", str(figs), "--kinds", "fields", "--quiet"]) == 0
-    assert (figs / "small_sheet_fields.png").stat().st_size > 10_000
+    assert (figs / "g.fields.png").stat().st_size > 10_000
 
 
 BAD = [

@@ -1,5 +1,6 @@
 """Figures of a design (docs/design.md): the pattern as a colour map on the flat sheet and the
-achieved shape coloured by its distance to the target, in mm with equal axes."""
+achieved shape coloured by its distance to the target, in mm with one scale on the three axes
+(io.figures.axes3d_mm)."""
 import numpy as np
 
 
@@ -13,7 +14,7 @@ def design_figure(model, values, label, x, distance, path, title=""):
     import matplotlib.pyplot as plt
     import matplotlib.tri as mtri
 
-    from ..io.figures import pattern_panel
+    from ..io.figures import axes3d_mm, pattern_panel
 
     X0 = model.quadrature_points().X.reshape(-1, 3)
     p = np.einsum("ega,eai->egi", model.disc.R, np.asarray(x)[model.disc.conn]).reshape(-1, 3)
@@ -27,14 +28,7 @@ def design_figure(model, values, label, x, distance, path, title=""):
                             linewidth=0.0, antialiased=True)
     surf.set_array(np.mean(d[tri.triangles], axis=1))
     surf.set_clim(-lim, lim)
-    span = np.ptp(p, axis=0).max() / 2
-    mid = (p.max(axis=0) + p.min(axis=0)) / 2
-    for setter, c in zip((ax3.set_xlim, ax3.set_ylim, ax3.set_zlim), mid):
-        setter(c - span, c + span)
-    ax3.set_box_aspect((1, 1, 1))
-    ax3.set_xlabel("x [mm]")
-    ax3.set_ylabel("y [mm]")
-    ax3.set_zlabel("z [mm]")
+    axes3d_mm(ax3, p)
     ax3.set_title("steady state, distance to the target")
     fig.colorbar(surf, ax=ax3, shrink=0.7, label="signed distance [mm]")
     if title:

@@ -5,14 +5,16 @@ Point data (gel runs): displacement [mm], phi [-], mu [N mm/mol], J = 1/phi (vol
 ratio from the dry state, F3/F9.5), thickness [mm] (current thickness T_d lambda_3 with the
 incompressible thickness stretch lambda_3 = sqrt(det A_hat / det a) / phi, F3) and the material
 fields G [MPa], chi and dry_thickness T_d [mm] (docs/scenarios.md, "Material fields").  Static
-shell runs: displacement and dry_thickness.  phi and the material fields live at quadrature
-points; they reach the samples by bilinear interpolation on the tensor grid of the patch's
-quadrature points in the parameter domain (constant beyond the outermost points, within half a
-Gauss spacing of the boundary), the nodal mu by the basis.  Each exported value is a convex
-combination of stored values, so phi stays within [min phi_q, max phi_q] and J = 1/phi within
-the range of 1/phi_q, and a constant is reproduced exactly.  The L2 projection onto the spline
-space used before overshot in the steep layer at a solvent edge (exported phi 0.0805 against a
-smallest quadrature value of 0.1104, J 12.4 against 9.06; issue 16, item 7).
+shell runs: displacement and dry_thickness.  phi lives at quadrature points; it reaches the
+samples by bilinear interpolation on the tensor grid of the patch's quadrature points in the
+parameter domain (constant beyond the outermost points, within half a Gauss spacing of the
+boundary).  Each exported phi is then a convex combination of stored values, so it stays within
+[min phi_q, max phi_q] and J = 1/phi within the range of 1/phi_q; the L2 projection onto the
+spline space used for phi before overshot in the steep layer at a solvent edge (exported phi
+0.0805 against a smallest quadrature value of 0.1104, J 12.4 against 9.06; issue 16, item 7).
+The material fields, given as functions over the sheet, keep their L2 projection (parametric
+measure) onto the patch's spline space, exact for a field in that space; the nodal mu goes
+through the basis.
 VTU files hold the deformed points; the XDMF series holds the initial points and the
 displacement (ParaView: "Warp By Vector").
 """
@@ -20,6 +22,7 @@ import os
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 
 def sample_grid(samples):
@@ -50,6 +53,9 @@ class Sampler:
         self.attrs = attrs
         self.Bs = _basis_matrix(self.ref, self.u, self.v)
         uv = mesh["uv"].reshape(-1, 2)
+        Bq = _basis_matrix(self.ref, uv[:, 0], uv[:, 1])
+        self._Bq_t_W = (Bq.T @ sp.diags(mesh["wq"].ravel())).tocsr()
+        self._mass = spla.splu((self._Bq_t_W @ Bq).tocsc())
         self._grid = [np.unique(np.round(uv[:, k], 12), return_inverse=True) for k in (0, 1)]
         (gu, self._iu), (gv, self._iv) = self._grid
         if gu.size * gv.size != uv.shape[0]:
@@ -60,6 +66,12 @@ class Sampler:
         self.detA = _det_metric(Su, Sv)
         self.X = self.ref.evaluate(self.u, self.v)
         self.material = self.material_fields()
+
+    def project(self, q):
+        """Values at the sample points of the L2 projection of quadrature-point data q (E, G)
+        onto the patch's spline space (the material fields)."""
+        coef = self._mass.solve(self._Bq_t_W @ np.asarray(q, dtype=float).ravel())
+        return self.Bs @ coef
 
     def at_samples(self, q):
         """Values at the sample points of quadrature-point data q (E, G): bilinear on the grid of
@@ -72,15 +84,15 @@ class Sampler:
         return RegularGridInterpolator((gu, gv), g, method="linear")(self._at)
 
     def material_fields(self):
-        """The material fields at the samples, by the same interpolation as phi (a constant is
-        reproduced exactly): G and chi (gel runs) and dry_thickness [mm]; {} for a file
+        """The material fields at the samples, by their L2 projection (a constant, or a field in
+        the spline space, is reproduced exactly): G and chi (gel runs) and dry_thickness [mm]; {} for a file
         without the material table (written before issue 13)."""
         table = self.r.material()
         if table is None:
             return {}
         names = (("G", "modulus"), ("chi", "chi"), ("dry_thickness", "dry_thickness")) if self.r.is_gel else \
             (("dry_thickness", "dry_thickness"),)
-        return {out: self.at_samples(table[key]) for out, key in names}
+        return {out: self.project(table[key]) for out, key in names}
 
     def fields(self, i):
         """(deformed points, point data dict) of output i; the material fields ride along."""

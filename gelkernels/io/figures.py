@@ -3,12 +3,19 @@ parameter line at the output times, the deformed surface coloured by a field, fo
 displacement, the material pattern on the flat sheet; from arrays, the L-curve and optimiser
 histories (used by the inverse driver) and the pattern panel (used by design figures).
 
-Profiles use the stored quadrature-point phi nearest the line (no interpolation); shapes use
-the sampled NURBS surface (gelkernels.io.export.Sampler).
+Profiles use the stored quadrature-point phi nearest the line (no interpolation), against the
+position along the line on the initial sheet in mm; shapes use the sampled NURBS surface
+(gelkernels.io.export.Sampler) in 3D panels of one common, equal scale on all three axes, in mm
+with labelled axes (`axes3d_mm`, also used by the design figures and the examples), with the displacement magnified (and the factor stated) when it is too small to see.
+Files are named <results stem>.<kind>.png, next to the results, so that they never take the
+name of an example's figure (<name>_profiles.png, ...) or of another run's.
 """
+import logging
 import os
 
 import numpy as np
+
+_log = logging.getLogger(__name__)
 
 _LABEL = {"phi": "polymer fraction phi", "mu": "chemical potential mu [N mm/mol]",
           "J": "volume swelling ratio J = 1/phi", "thickness": "thickness [mm]",
@@ -39,8 +46,19 @@ def line_profile(uv, q, along="u", at=0.5):
     return pts[near, i][order], np.asarray(q).reshape(-1)[near][order]
 
 
+def line_position(surface, along, at, params):
+    """Arc length [mm] on `surface` from the start of the parameter line {other parameter = at}
+    to the parameters `params` along it (the line sampled at 2001 points)."""
+    t = np.linspace(0.0, 1.0, 2001)
+    uv = (t, np.full_like(t, at)) if along == "u" else (np.full_like(t, at), t)
+    P = surface.evaluate(*uv)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    return np.interp(params, t, s)
+
+
 def plot_profiles(results, path, along=None, at=None):
-    """phi and J = 1/phi along a parameter line at every output time of a gel run (F3)."""
+    """phi and J = 1/phi along a parameter line at every output time of a gel run (F3), against
+    the position along the line on the initial sheet [mm]."""
     from .results import Results
 
     plt = _plt()
@@ -50,16 +68,18 @@ def plot_profiles(results, path, along=None, at=None):
         prof = r.scenario["output"]["profile"]
         along, at = along or prof["along"], prof["at"] if at is None else at
         uv = r.mesh()[0]["uv"]
+        ref = r.surface()
         fig, ax = plt.subplots(1, 2, figsize=(10, 4))
         for i, t in enumerate(r.times):
-            s, php = line_profile(uv, r.phi(i), along, at)
+            par, php = line_profile(uv, r.phi(i), along, at)
+            s = line_position(ref, along, at, par)
             ax[0].plot(s, php, label=_time_label(t))
             ax[1].plot(s, 1.0 / php, label=_time_label(t))
         other = "v" if along == "u" else "u"
         for a, lab in zip(ax, ("polymer fraction phi", "volume swelling ratio J = 1/phi")):
-            a.set(xlabel=f"{along} (parameter, {other} = {at:g})", ylabel=lab)
+            a.set(xlabel=f"position along the line {other} = {at:g} on the initial sheet [mm]", ylabel=lab)
         ax[0].legend(fontsize=8)
-        fig.suptitle(f"{r.name}: profiles")
+        fig.suptitle(f"{r.name}: profiles at the {r.n_outputs} output times")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -77,9 +97,60 @@ class _nullctx:
         return False
 
 
+def _nice(x):
+    """The largest of 1, 2, 5 times a power of ten not above x > 0."""
+    k = 10.0 ** np.floor(np.log10(x))
+    return max(m * k for m in (1, 2, 5) if m * k <= x * (1 + 1e-12))
+
+
+def axes3d_mm(ax, points, flat=0.05):
+    """One scale on all three axes of a 3D panel of `points` (..., 3) [mm]: limits to their
+    bounding box, box aspect in proportion to its extents (an extent below `flat` of the largest
+    is drawn that thin, so a flat sheet shows as a thin slab, not a line), axes labelled in mm
+    with ticks at round lengths: the panel's length scale (a thin axis gets one tick, at its
+    middle)."""
+    from matplotlib.ticker import MaxNLocator
+
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    big = float((hi - lo).max()) or 1.0
+    ext = np.maximum(hi - lo, flat * big)
+    mid = (lo + hi) / 2
+    for setter, c, e in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid, ext):
+        setter(c - e / 2, c + e / 2)
+    ax.set_box_aspect(tuple(ext))         # a tuple: matplotlib scales an array argument in place
+    for axis, c, e in zip((ax.xaxis, ax.yaxis, ax.zaxis), mid, ext):
+        if e < 0.2 * big:
+            axis.set_ticks([float(f"{c:.2g}") if abs(c) > 1e-9 * big else 0.0])
+        else:
+            axis.set_major_locator(MaxNLocator(4))
+    ax.set_xlabel("x [mm]", labelpad=-2)
+    ax.set_ylabel("y [mm]", labelpad=-2)
+    ax.set_zlabel("z [mm]", labelpad=-2)
+    ax.tick_params(labelsize=7, pad=0)
+
+
+def magnification(X, displacements, invisible=0.01, target=0.1):
+    """Displacement factor of a shape figure: 1 unless the largest displacement is below
+    `invisible` of the size of the initial points X (a linear benchmark's), else the 1-2-5
+    number that makes it about `target` of that size."""
+    size = float(np.ptp(np.asarray(X).reshape(-1, 3), axis=0).max())
+    umax = max(float(np.abs(d).max()) for d in displacements)
+    if umax == 0.0 or umax >= invisible * size:
+        return 1.0
+    return _nice(target * size / umax)
+
+
+#: at most this many outputs in a shape figure (all of them when there are no more)
+MAX_SHAPE_PANELS = 6
+
+
 def plot_shape(results, path, field=None, outputs=None, samples=(31, 31)):
-    """Deformed surface at up to four output times, coloured by `field` (phi, mu, J, thickness
-    or displacement magnitude; default phi for gels, displacement otherwise), one colour scale."""
+    """Deformed surface at every output time (at most MAX_SHAPE_PANELS, evenly picked with the
+    first and the last, said in the title), coloured by `field` (phi, mu, J, thickness or
+    displacement magnitude; default phi for gels, displacement otherwise), one colour scale and
+    one length scale (axes3d_mm) for all panels; displacements too small to see are magnified
+    by the factor stated in the title (magnification)."""
     from .export import Sampler
     from .results import Results
 
@@ -91,32 +162,37 @@ def plot_shape(results, path, field=None, outputs=None, samples=(31, 31)):
         if field != "displacement" and not r.is_gel:
             raise ValueError(f"shape: field {field!r} needs a gel run (allowed here: displacement)")
         n = r.n_outputs
-        pick = outputs if outputs is not None else sorted(set(np.linspace(0, n - 1, min(n, 4)).round().astype(int)))
+        pick = outputs if outputs is not None else sorted(set(
+            np.linspace(0, n - 1, min(n, MAX_SHAPE_PANELS)).round().astype(int)))
         smp = Sampler(r, samples)
         frames = []
         for i in pick:
             S, data = smp.fields(int(i))
             c = np.linalg.norm(data["displacement"], axis=1) if field == "displacement" else data[field]
-            frames.append((int(i), S.reshape(*samples, 3), c.reshape(samples)))
+            frames.append((int(i), data["displacement"], c.reshape(samples)))
         labels = [(_time_label(r.times[i]) if r.is_gel else f"load factor {r.load_factors[i]:g}") for i, _, _ in frames]
-        name = r.name
+        name, X = r.name, smp.X
+    mag = magnification(X, [u for _, u, _ in frames])
+    shapes = [(X + mag * u).reshape(*samples, 3) for _, u, _ in frames]
     lo = min(c.min() for _, _, c in frames)
     hi = max(c.max() for _, _, c in frames)
     span = hi - lo if hi > lo else 1.0
-    fig = plt.figure(figsize=(4.2 * len(frames), 4.2))
+    fig = plt.figure(figsize=(3.7 * len(frames) + 1.0, 3.9))
     cmap = plt.cm.viridis
-    for k, ((_, P, c), lab) in enumerate(zip(frames, labels)):
+    allpts = np.concatenate([P.reshape(-1, 3) for P in shapes])
+    for k, (P, (_, _, c), lab) in enumerate(zip(shapes, frames, labels)):
         ax = fig.add_subplot(1, len(frames), k + 1, projection="3d")
         ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], facecolors=cmap((c - lo) / span), linewidth=0,
                         antialiased=True, shade=False)
-        ext = np.ptp(P.reshape(-1, 3), axis=0)
-        ax.set_box_aspect(np.maximum(ext, 1e-3 * ext.max()))
-        ax.set_title(lab)
-        ax.set_axis_off()
+        axes3d_mm(ax, allpts)
+        ax.set_title(lab, fontsize=10)
     sm = plt.cm.ScalarMappable(cmap=cmap)
     sm.set_array(np.array([lo, hi]))
-    fig.colorbar(sm, ax=fig.axes, shrink=0.6, label=_LABEL[field])
-    fig.suptitle(f"{name}: deformed shape coloured by {field}")
+    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.86, wspace=0.12)
+    fig.colorbar(sm, ax=fig.axes, shrink=0.6, pad=0.06, label=_LABEL[field])
+    shown = "" if len(frames) == n else f", {len(frames)} of {n} outputs"
+    fig.suptitle(f"{name}: deformed shape coloured by {field}"
+                 + (f", displacement magnified {mag:g}x" if mag != 1.0 else "") + shown)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -141,11 +217,15 @@ def force_displacement(r, point=None, component=None):
 
 def plot_force_displacement(results, path, point=None, component=None):
     """Support reaction against the displacement of a monitor point, and both against time
-    (gel) or load factor (static)."""
+    (gel) or load factor (static).  A run with fewer than two outputs has no curve: nothing is
+    drawn, the log says so, and None is returned."""
     from .results import Results
 
     plt = _plt()
     with Results(results) if isinstance(results, (str, os.PathLike)) else _nullctx(results) as r:
+        if r.n_outputs < 2:
+            _log.info(f"figures: force_displacement of {r.name} skipped: {r.n_outputs} output (a curve needs two)")
+            return None
         d, f, par = force_displacement(r, point, component)
         comp = component or r.scenario["output"]["monitor"]["component"]
         xlab = "time [s]" if r.is_gel else "load factor"
@@ -210,6 +290,9 @@ def plot_history(history_dict, path):
         if fin.size and fin.min() > 0 and fin.max() / fin.min() > 100:
             ax.set_yscale("log")
         ax.set_ylabel(k)
+    from matplotlib.ticker import MaxNLocator
+
+    axes[-1, 0].xaxis.set_major_locator(MaxNLocator(integer=True))
     axes[-1, 0].set_xlabel("iteration")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -275,9 +358,15 @@ _KINDS = {"profiles": plot_profiles, "shape": plot_shape, "force_displacement": 
           "fields": plot_fields}
 
 
+def figure_path(results_path, out_dir, kind):
+    """Where make_figures writes figure `kind` of a results file: <out_dir>/<results stem>.<kind>.png."""
+    return os.path.join(out_dir, f"{os.path.splitext(os.path.basename(results_path))[0]}.{kind}.png")
+
+
 def make_figures(results_path, out_dir, kinds):
-    """Write <name>_<kind>.png for each kind in `kinds` (profiles, shape, force_displacement,
-    fields: the material pattern, drawn only when a parameter varies); return the paths."""
+    """Write figure_path(results_path, out_dir, kind) for each kind in `kinds` (profiles, shape,
+    force_displacement: with two outputs or more, fields: the material pattern, drawn only when
+    a parameter varies); return the paths written."""
     from .results import Results
 
     bad = set(kinds) - set(_KINDS)
@@ -291,7 +380,7 @@ def make_figures(results_path, out_dir, kinds):
         for k in kinds:
             if k == "profiles" and not r.is_gel:
                 continue
-            drawn = _KINDS[k](r, os.path.join(out_dir, f"{r.name}_{k}.png"))
+            drawn = _KINDS[k](r, figure_path(results_path, out_dir, k))
             if drawn:
                 out.append(drawn)
     return out
