@@ -8,6 +8,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from gelkernels.inverse.problems import seed_gel  # noqa: F401  (the seed-paper gel, section 9)
+from gelkernels.io.progress import StepBar
 from gelkernels.nurbs.element_data import element_basis
 from gelkernels.units import J_PER_MOL
 from solvers.transient import solve_transient
@@ -49,27 +50,27 @@ def quadrature_grid(m, z, phi):
 
 
 def plot_deformed(m, res, path, hours=HOURS):
-    """Deformed sheet at the output times coloured by the polymer fraction phi (one colour scale)."""
+    """Deformed sheet at the output times coloured by the polymer fraction phi (one colour scale,
+    one length scale in mm on all axes: gelkernels.io.figures.axes3d_mm)."""
     import matplotlib.pyplot as plt
     from matplotlib import cm, colors
 
-    fig = plt.figure(figsize=(2.6 * len(res.states) + 0.8, 2.8))
+    from gelkernels.io.figures import axes3d_mm
+
+    fig = plt.figure(figsize=(3.2 * len(res.states) + 1.0, 3.4))
     lo = min(float(p.min()) for p in res.phi)
     norm = colors.Normalize(lo, max(float(p.max()) for p in res.phi))
     grids = [quadrature_grid(m, z, phi) for z, phi in zip(res.states, res.phi)]
-    span = max(np.ptp(g.reshape(-1, 3), axis=0).max() for g, _ in grids)
+    allpts = np.concatenate([g.reshape(-1, 3) for g, _ in grids])
     for k, (h, (g, f)) in enumerate(zip(hours, grids)):
         ax = fig.add_subplot(1, len(grids), k + 1, projection="3d")
         ax.plot_surface(g[..., 0], g[..., 1], g[..., 2], facecolors=cm.viridis(norm(f)), linewidth=0,
                         antialiased=False, shade=False, rstride=1, cstride=1)
-        c = g.reshape(-1, 3).mean(axis=0)
-        ax.set(xlim=(c[0] - span / 2, c[0] + span / 2), ylim=(c[1] - span / 2, c[1] + span / 2),
-               zlim=(c[2] - span / 2, c[2] + span / 2), title=f"{h} h")
-        ax.set_box_aspect((1, 1, 1))
-        ax.tick_params(labelsize=6)
-    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.92, wspace=0.0)
-    fig.colorbar(cm.ScalarMappable(norm, cm.viridis), ax=fig.axes, shrink=0.7, label="phi")
-    fig.savefig(path, dpi=110)
+        axes3d_mm(ax, allpts)
+        ax.set_title(f"{h} h", fontsize=10)
+    fig.subplots_adjust(left=0.0, right=0.9, bottom=0.02, top=0.92, wspace=0.12)
+    fig.colorbar(cm.ScalarMappable(norm, cm.viridis), ax=fig.axes, shrink=0.7, pad=0.06, label="phi")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -79,7 +80,8 @@ def steady_state(build, backend, device):
     mu_bar = mu0 to 4e-18 of mu_i: the steady state the transient tends to (F8, F9.6)."""
     m = build(backend, device)
     m.solvent_contact_nodes(np.arange(m.disc.n_nodes))
-    res = solve_transient(m, 40.0 * m.t_d, dt0=5.0)
+    with StepBar(40.0 * m.t_d, "steady state") as bar:
+        res = solve_transient(m, 40.0 * m.t_d, dt0=5.0, on_step=bar)
     if not res.completed:
         raise RuntimeError(f"steady state: {res.message}")
     phi = res.phi[-1]
@@ -93,7 +95,9 @@ def run_seed(m, name, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, bui
 
     `extra(m, res)` may return more fields for the JSON.  Returns (exit code, TransientResult)."""
     t0 = time.perf_counter()
-    res = solve_transient(m, 6 * 3600.0, output_times=[h * 3600.0 for h in HOURS], dt0=5.0, dt_max=600.0)
+    with StepBar(6 * 3600.0, name) as bar:           # the progress bar of gelshell run
+        res = solve_transient(m, 6 * 3600.0, output_times=[h * 3600.0 for h in HOURS], dt0=5.0, dt_max=600.0,
+                              on_step=bar)
     wall = time.perf_counter() - t0
     os.makedirs(out_dir, exist_ok=True)
     phi_free = brentq(m.material.mu_free, 1e-6, 1 - 1e-9, xtol=1e-15)

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from gelkernels.io.progress import StepBar
 from solvers.transient import solve_transient
 
 
@@ -19,7 +20,8 @@ def run_disk(m, name, t_end, shape_times, reaction_nodes, centre, out_dir, every
     (if any) and the global vertical balance of all reactions and loads."""
     outs = sorted(set(np.round(np.arange(every, t_end + 1e-9, every), 9).tolist()) | set(shape_times))
     t0 = time.perf_counter()
-    res = solve_transient(m, t_end, output_times=outs, dt0=dt0, dt_max=dt_max, log_fn=log_fn)
+    with StepBar(t_end, name) as bar:                # the progress bar of gelshell run
+        res = solve_transient(m, t_end, output_times=outs, dt0=dt0, dt_max=dt_max, log_fn=log_fn, on_step=bar)
     wall = time.perf_counter() - t0
     b = m.block
     Xc = m.disc.X[centre, 2]
