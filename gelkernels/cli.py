@@ -3,11 +3,12 @@
     gelshell run SCENARIO [--backend B] [--device D] [--results PATH] [--restart | --overwrite] [--quiet]
     gelshell design SCENARIO [--results PATH] [--resume | --overwrite] [--max-iter N] [--quiet]
     gelshell sweep SCENARIO --set PATH=V1,V2,... [--set ...] [--zip] [--workers N] [--out DIR] [--overwrite]
-    gelshell export RESULTS [--out DIR] [--samples NU NV] [--format vtu,xdmf]
-    gelshell figures RESULTS [--out DIR] [--kinds profiles,shape,force_displacement]
+    gelshell export RESULTS [--out DIR] [--samples NU NV] [--format vtu,xdmf] [--quiet]
+    gelshell figures RESULTS [--out DIR] [--kinds profiles,shape,force_displacement] [--quiet]
     gelshell check SCENARIO            (validate only)
-    gelshell info [RESULTS]            (backends and devices found, versions; a results file's summary)
-    gelshell inverse|lcurve SCENARIO   (the inverse driver, gelkernels.inverse, when installed)
+    gelshell info [RESULTS] [--backend B]  (backends, devices, versions; a run's state, backend, commit)
+    gelshell inverse|lcurve SCENARIO --var ... (the inverse driver, gelkernels.inverse)
+    gelshell --version
 
 Exit codes: 0 success; 1 a run (or a sweep variant) ended without completing, a design run did not
 converge; 2 bad input
