@@ -97,9 +97,9 @@ def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra, bdf2
                        env=ENV, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "different scenario (differs in: material)" in r.stderr, r.stderr
     if extra:       # Taichi: the thread count is part of what makes the continuation bitwise
-        r = subprocess.run(_cli("run", scen, "--results", str(cut), "--restart", "--backend", spec, "--quiet"),
-                           env=ENV, cwd=tmp_path, capture_output=True, text=True, timeout=300)
-        assert r.returncode == 2 and "--threads" in r.stderr, r.stderr
+        r = subprocess.run(_cli("run", scen, "--results", str(cut), "--restart", "--backend", spec, "--threads", "1",
+                                "--quiet"), env=ENV, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and "--threads" in r.stderr and "(threads 2)" in r.stderr, r.stderr
     r = subprocess.run(_cli("run", scen, "--results", str(cut), "--restart", *base), env=ENV, cwd=tmp_path,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

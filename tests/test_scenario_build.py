@@ -78,7 +78,7 @@ def test_scenario_builds_the_script_model(backend, name):
 
 def test_scordelis_lo_scenario_matches_the_reference(tmp_path):
     out = run(str(EXAMPLES / "scordelis_lo.toml"), backend="warp:cpu", results=tmp_path / "roof.h5", quiet=True)
-    assert out.completed and len(out.figures) == 2
+    assert out.completed and len(out.figures) == 1          # the shape (one load step: no force-displacement curve)
     with Results(out.results) as r:
         x = r.x(-1)
         s0, s1 = r.surface(), r.surface(-1)
