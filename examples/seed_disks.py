@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from gelkernels.io.progress import StepBar
 from gelkernels.scenario.build import monitor_function, transient_arguments
 from solvers.transient import solve_transient
 
@@ -20,7 +21,8 @@ def run_disk(m, scn, name, shape_times, out_dir, extra=None, figures=True, log_f
     balance of all reactions and loads.  Shapes are drawn at `shape_times` [s]."""
     kw = transient_arguments(scn)
     t0 = time.perf_counter()
-    res = solve_transient(m, log_fn=log_fn, **kw)
+    with StepBar(kw["t_end"], name) as bar:          # the progress bar of gelshell run
+        res = solve_transient(m, log_fn=log_fn, on_step=bar, **kw)
     wall = time.perf_counter() - t0
     monitor = monitor_function(scn, m)
     curve = {"t_s": [], "u_A_mm": [], "F_B_N": [], "F_all_supports_N": []}

@@ -60,7 +60,7 @@ def _common(p, standalone=True):
     if standalone:
         p.add_argument("--problem", required=True,
                        help="registered builder (seed_9_1 .. seed_9_5, scenario) or module:function")
-        p.add_argument("--backend", default="warp:cpu")
+        p.add_argument("--backend", default="warp:cpu", help="backend spec of every forward solve (default warp:cpu)")
     p.add_argument("--option", type=_kv, action="append", default=d["option"], help="builder option KEY=VALUE")
     p.add_argument("--fixed", type=_kv, action="append", default=d["fixed"], help="fixed design-path value PATH=VALUE")
     p.add_argument("--times", type=float, nargs="+", default=d["times"],
@@ -73,17 +73,21 @@ def _common(p, standalone=True):
     p.add_argument("--noise", type=float, default=d["noise"],
                    help="noise half-width a of eta ~ U[-a, a] [percent] (default 0.5)")
     p.add_argument("--seed", type=int, default=d["seed"], help="seed of the synthetic noise (default 0)")
-    p.add_argument("--fields", default=d["fields"], help="measured fields, comma-separated (default u,mu)")
+    p.add_argument("--fields", default=d["fields"], help="measured fields, comma-separated: u (displacement), mu "
+                                                          "(chemical potential); default u,mu")
     p.add_argument("--components", default=d["components"], help="measured displacement components (default xyz)")
     p.add_argument("--gradient", choices=["fd", "adjoint"], default=d["gradient"],
                    help="fd: finite differences (n + 1 forward solves per iteration, one batch); adjoint: one "
                         "forward solve and one adjoint sweep per iteration (model.mu0, prescribed displacements, "
                         "material scalars; docs/inverse.md)")
-    p.add_argument("--fd", choices=["forward", "central"], default=d["fd"])
-    p.add_argument("--fd-step", type=float, default=d["fd_step"], help="relative finite-difference step (default 0.01)")
-    p.add_argument("--tol", type=float, default=d["tol"], help="stopping rule |L_i - L_i-1| / L_0 (default 1e-3)")
+    p.add_argument("--fd", choices=["forward", "central"], default=d["fd"],
+                   help="finite-difference scheme of --gradient fd (default forward)")
+    p.add_argument("--fd-step", type=float, default=d["fd_step"], help="finite-difference step relative to each variable's value, Delta s = fd_step * |s| (its "
+                        "scale where s = 0; default 0.01, F10)")
+    p.add_argument("--tol", type=float, default=d["tol"], help="stop when the objective changes by at most tol of its "
+                        "first value, |L_i - L_(i-1)| / L_0 (default 1e-3)")
     p.add_argument("--max-iter", type=bounded_int("max-iter", 1, 100000), default=d["max_iter"],
-                   help="iterations at most (default 30)")
+                   help="MMA iterations at most, 1..100000 (default 30)")
     p.add_argument("--executor", default=d["executor"], help="serial | process | a registered runner")
     p.add_argument("--workers", type=bounded_int("workers", 1, 1024), default=d["workers"],
                    help="worker processes, 1..1024")
@@ -92,7 +96,7 @@ def _common(p, standalone=True):
     p.add_argument("--dt-max", type=float, default=d["dt_max"], help="largest step [s]")
     p.add_argument("--results", help="HDF5 file of the per-iteration records")
     p.add_argument("--resume", action="store_true", help="continue the run recorded in --results")
-    p.add_argument("--out", help="JSON summary")
+    p.add_argument("--out", help="JSON summary (gelshell: default <output.directory>/<name>_<command>.json)")
     p.set_defaults(output_times=None)
 
 
@@ -133,7 +137,7 @@ def add_inverse_arguments(parser, standalone=True):
     """Arguments of `inverse` (one inverse run at a given beta)."""
     _common(parser, standalone)
     parser.add_argument("--beta", type=float, default=DEFAULTS["beta"] if standalone else None,
-                        help="Tikhonov weight (default 0; scenario: [inverse] beta)")
+                        help="Tikhonov weight beta of Eq. 104 (default 0; scenario: [inverse] beta)")
     return parser
 
 
@@ -141,8 +145,8 @@ def add_lcurve_arguments(parser, standalone=True):
     """Arguments of `lcurve` (the residual L-curve over --betas, knee chosen automatically)."""
     _common(parser, standalone)
     parser.add_argument("--betas", type=float, nargs="+", default=DEFAULTS["betas"] if standalone else None,
-                        help="the betas (default 1e-5 .. 10, 7 values; scenario: [inverse.lcurve])")
-    parser.add_argument("--figure", help="PNG of the L-curve")
+                        help="regularisation weights of the L-curve points (default 1e-5 .. 10, 7 values; scenario: [inverse.lcurve])")
+    parser.add_argument("--figure", help="PNG of the L-curve (default: none)")
     return parser
 
 

@@ -571,6 +571,9 @@ class Monitor(_Model):
     patch: Optional[int] = Field(default=None, ge=0, description="patch of the point (multi-patch; default 0)")
     supports: Optional[Annotated[list[SupportRows], Field(min_length=1)]] = Field(
         default=None, description="the supports whose reaction is summed (default every constrained dof)")
+    reference: Optional[float] = Field(default=None, description=(
+        "expected displacement [mm] of the monitor point in `component` at the last output; gelshell run "
+        "prints the computed value beside it"))
 
 
 FigureKind = Literal["profiles", "shape", "force_displacement", "fields"]
