@@ -1,22 +1,43 @@
-"""Arc-length continuation (Crisfield 1981, cylindrical/spherical constraint) for load-controlled
-static problems through limit points (issue 7; docs/multipatch.md "Continuation").
+"""Path following for load-controlled static problems: arc-length continuation (Crisfield 1981,
+cylindrical/spherical constraint; Riks/Ramm normal plane) with adaptive arc length, a predictor
+that keeps the direction of travel, critical-point detection from the tangent's pivots, and
+displacement- or load-controlled fallback steps (issues 7 and 15; docs/continuation.md).
 
 The model's residual is affine in the load factor lf (FORMULATION F6: every load of a
 ShellModel - follower pressure, body force, point forces, edge tractions and moments - is
 lf times its magnitude):  R(x, lf) = R(x, 0) + lf G(x),  G = R(x, 1) - R(x, 0) = -q(x), so q is
-the (follower) external load vector at x.  Each step adds (du, dlf) with
-    ||Delta u||^2 + psi^2 Delta lf^2 ||q||^2 = Delta l^2
-(Delta u: displacement increment of the step over the path dofs; psi = 0: cylindrical, Crisfield's
-recommendation).  Predictor: Delta lf = +-Delta l / sqrt(db.db + psi^2 q.q), db = K^-1 q, with the
-sign of the previous step's direction (Delta u_prev . db), which follows the path past limit
-points.  Corrector: per iteration solve K da = -r, K db = q (one factorisation, two right-hand
-sides), du = da + dlf db with dlf the root of the constraint's quadratic whose new Delta u makes
-the smaller angle with the old one; complex roots or no convergence halve Delta l and retry from
-the last converged point.  Delta l adapts as Delta l sqrt(target / iterations).
+the (follower) external load vector at x.  A step adds (Delta u, Delta lf) under one of three
+constraints ("controls"):
+- arc:  ||Delta u||^2 + psi^2 Delta lf^2 ||q||^2 = Delta l^2 (cylindrical for psi = 0,
+  Crisfield's recommendation), or Riks's updated normal plane (constraint="riks");
+- displacement: Delta u_k = delta at one control dof k (the dof that moved most in the last step
+  unless given), lf free;
+- load: Delta lf given, plain Newton in u.
+Predictor: Delta u = Delta lf db, db = K^-1 q at the start point; for the arc control
+Delta lf = +-Delta l / sqrt(db.db + psi^2 q.q) with the sign of the previous increment
+(Delta u_prev . db + psi^2 Delta lf_prev q.q: "increment", which passes limit points and
+snap-backs) or of the current stiffness parameter q.db ("work", Bergan's rule; fails at
+snap-backs); the first step loads (Delta lf > 0).  Corrector: per iteration K da = -r, K db = q
+(one factorisation, two right-hand sides), du = da + c db with c from the control (arc: the root
+of the quadratic whose new Delta u makes the smaller angle with the old one; Riks: linear;
+displacement: du_k = 0; load: c = 0).
 
-Riks (constraint="riks"): the corrector moves in the hyperplane normal to the current step,
-Delta u . du + psi^2 Delta lf dlf ||q||^2 = 0 (linear in dlf, never complex; updated normal
-plane, Ramm 1981); the predictor is the same.
+A step fails on non-convergence, complex roots, a non-finite residual, a singular tangent, or a
+turn of more than max_turn_deg between consecutive increments over the path dofs (a path that
+jumps to another branch or reverses without a critical point).  A failed step halves Delta l
+and retries from the last converged point; below dl_min the fallbacks (displacement control,
+then load control, each sized like the last accepted step) are tried before giving up.  Delta l
+adapts as Delta l sqrt(target / iterations), by at most a factor grow_max per step.  A step
+that passes lf_max is replaced by a load-controlled step that lands on lf_max.
+
+Critical points: after every accepted step the tangent at the new point is factorised for the
+next predictor; the direct solver reports sign(det K) and the number of negative pivots
+(solvers.linear.PivotInfo).  A change of the negative-pivot count (or of the determinant's sign
+where the count is unknown) between consecutive points marks a critical point in between:
+a limit point when the stiffness parameter q.db changes sign with it (db = K^-1 q passes
+through infinity: the critical mode does work on the load), a bifurcation point when it does
+not (the critical mode is orthogonal to the load).  Branch switching is not attempted: the
+run stays on the fundamental path and reports the event.
 
 Convergence: ||r|| <= rtol max(||lf q||, ||r_1||) (r_1: residual after the predictor), or at
 round-off ||r|| <= 1e-4 of that scale with ||du||_inf <= utol ||Delta u||_inf.
@@ -28,16 +49,23 @@ import numpy as np
 
 from .linear import LinearSolverError, make_linear_solver
 
+CONTROLS = ("arc", "displacement", "load")
+FALLBACKS = ("displacement", "load")
+
 
 @dataclass
 class ContinuationOptions:
-    """Parameters of the arc-length method (all checked on construction).
+    """Parameters of the path following (all checked on construction; module docstring).
 
     arc_length: initial Delta l [mm, in the norm of the path dofs]; dl_min/dl_max: its bounds
-    (defaults arc_length/1024 and 16 arc_length); constraint: "cylindrical" (Crisfield's
-    quadratic constraint; with psi > 0 spherical) or "riks" (normal plane); psi: load-term weight;
-    target_iterations: corrector iterations per step aimed at; max_iter: per step;
-    max_steps: total accepted steps; rtol/utol: convergence (module docstring)."""
+    (defaults arc_length/1024 and 16 arc_length); constraint: "cylindrical" (with psi > 0
+    spherical) or "riks"; psi: load-term weight; target_iterations: corrector iterations per step
+    aimed at; grow_max: largest factor of Delta l between steps (> 1); max_iter: per step;
+    max_steps: accepted steps; rtol/utol: convergence; predictor: "increment" or "work";
+    max_turn_deg: largest angle between consecutive increments (None: no check);
+    fallbacks: the controls tried, in order, once Delta l < dl_min ("displacement", "load");
+    control_dof: full dof index of the displacement control (None: the free dof that moved most
+    in the last accepted step)."""
 
     arc_length: float
     constraint: str = "cylindrical"
@@ -45,10 +73,15 @@ class ContinuationOptions:
     dl_max: float = None
     psi: float = 0.0
     target_iterations: int = 5
+    grow_max: float = 2.0
     max_iter: int = 25
     max_steps: int = 200
     rtol: float = 1e-10
     utol: float = 1e-10
+    predictor: str = "increment"
+    max_turn_deg: float = 60.0
+    fallbacks: tuple = FALLBACKS
+    control_dof: int = None
 
     def __post_init__(self):
         if not (math.isfinite(self.arc_length) and self.arc_length > 0):
@@ -62,24 +95,46 @@ class ContinuationOptions:
             raise ValueError(f"continuation.constraint must be 'cylindrical' or 'riks', got {self.constraint!r}")
         if not (math.isfinite(self.psi) and self.psi >= 0):
             raise ValueError(f"continuation.psi must be >= 0, got {self.psi!r}")
+        if not (math.isfinite(self.grow_max) and self.grow_max > 1):
+            raise ValueError(f"continuation.grow_max must be a finite number > 1, got {self.grow_max!r}")
         for name in ("target_iterations", "max_iter", "max_steps"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"continuation.{name} must be >= 1, got {getattr(self, name)!r}")
         for name in ("rtol", "utol"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"continuation.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.predictor not in ("increment", "work"):
+            raise ValueError(f"continuation.predictor must be 'increment' or 'work', got {self.predictor!r}")
+        if self.max_turn_deg is not None and not (0 < self.max_turn_deg <= 180):
+            raise ValueError(f"continuation.max_turn_deg must be in (0, 180] or None, got {self.max_turn_deg!r}")
+        self.fallbacks = tuple(self.fallbacks)
+        bad = [f for f in self.fallbacks if f not in FALLBACKS]
+        if bad or len(set(self.fallbacks)) != len(self.fallbacks):
+            raise ValueError(f"continuation.fallbacks must be distinct entries of {FALLBACKS}, got {self.fallbacks!r}")
+        if self.control_dof is not None and (int(self.control_dof) != self.control_dof or self.control_dof < 0):
+            raise ValueError(f"continuation.control_dof must be a dof index >= 0 or None, got {self.control_dof!r}")
 
 
 @dataclass
 class ContinuationResult:
-    """Converged load factors, states, reactions (full vectors, zero at free dofs), arc
-    lengths and corrector iteration counts per step."""
+    """Per accepted step: load factor, state, reactions (full vectors, zero at free dofs), arc
+    length, corrector iterations, control ("arc", "displacement", "load"), and at the new point
+    the tangent's determinant sign and negative pivots (None when unknown: an iterative linear
+    solver, or off-diagonal pivoting) and the stiffness parameter q.db.  `events`: the critical
+    points found, (step index after which the change was seen, "limit point" or "bifurcation",
+    load factor there); `initial_pivots`: (det sign, negative pivots) at the unloaded state."""
 
     load_factors: list = field(default_factory=list)
     states: list = field(default_factory=list)
     reactions: list = field(default_factory=list)
     arc_lengths: list = field(default_factory=list)
     iterations: list = field(default_factory=list)
+    controls: list = field(default_factory=list)
+    det_signs: list = field(default_factory=list)
+    negative_pivots: list = field(default_factory=list)
+    stiffness: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    initial_pivots: tuple = None
     failed_steps: int = 0
     completed: bool = False
     message: str = ""
@@ -103,93 +158,222 @@ def _solve_two(linear, K, b1, b2, nns):
 
 
 def _affine(model, x, lf, want_K):
-    """Reduced residual r(x, lf), load vector q(x) and reduced tangent at (x, lf)."""
+    """Full residual R(x, lf), reduced residual r, load vector q(x) and reduced tangent at (x, lf)."""
     red = model.reduced
     R0, K0 = model.residual(x, 0.0, want_K)
     R1, K1 = model.residual(x, 1.0, want_K)
-    r = red.vector(R0 + lf * (R1 - R0))
+    R = R0 + lf * (R1 - R0)
     q = -red.vector(R1 - R0)
     K = red.matrix(K0 + lf * (K1 - K0)) if want_K else None
-    return r, q, K
+    return R, red.vector(R), q, K
+
+
+@dataclass
+class _Point:
+    """A converged point with what the next predictor needs: db = K^-1 q there, q.q, the
+    tangent's pivots and stiffness parameter q.db, and the increment that led to it."""
+
+    x: np.ndarray
+    lf: float
+    db: np.ndarray
+    qq: float
+    pivots: tuple
+    stiffness: float
+    Du: np.ndarray = None
+    Dlf: float = 1.0
+
+
+def _tangent_point(model, x, lf, linear, nns, Du=None, Dlf=1.0):
+    """(_Point at (x, lf), full residual R there): one tangent factorisation."""
+    R, r, q, K = _affine(model, x, lf, True)
+    if linear.supports_multiple_rhs:
+        db = linear.solve(K, q[:, None])[:, 0]
+    else:
+        db = linear.solve(K, q, near_nullspace=nns(x))
+    piv = getattr(linear, "last_pivots", None)
+    return _Point(x, lf, db, float(q @ q), piv, float(q @ db), Du, Dlf), R
 
 
 def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direct", log_fn=None,
                     on_step=None):
     """Follow the equilibrium path of a load-controlled SolverModel (solvers/protocol.py; its
-    program time is the load factor lf) from lf = 0 by arc-length steps.
+    program time is the load factor lf) from lf = 0 by arc-length steps, with the fallbacks,
+    the landing on lf_max and the critical-point detection of the module docstring.
 
-    Ends (completed) when `stop(model, x, lf)` returns True, when lf passes `lf_max`, or after
-    `options.max_steps` steps; gives up (completed False, with the message) when Delta l falls
-    below dl_min.  Prescribed displacements must be zero (load control only).  `on_step(res)`
-    is called after each converged step (res holds it last)."""
+    Ends (completed) when `stop(model, x, lf)` returns True, when lf reaches `lf_max` (landed on
+    exactly unless the landing step fails), or after `options.max_steps` steps; gives up
+    (completed False, with the message) when Delta l falls below dl_min and every fallback
+    fails.  Prescribed displacements must be zero (load control only).  `on_step(res)` is called
+    after each accepted step (res holds it last)."""
     opt = options if isinstance(options, ContinuationOptions) else ContinuationOptions(**options)
     x, _ = model.initial_state()
     if not np.array_equal(model.apply_prescribed(x.copy(), 1.0), x):
         raise ValueError("arc-length continuation drives loads only: prescribed displacement values "
                          "must be 0 (use solve_static for displacement control)")
+    if lf_max is not None and not (math.isfinite(lf_max) and lf_max > 0):
+        raise ValueError(f"lf_max must be a finite number > 0 or None, got {lf_max!r}")
     linear = make_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
     mask = model.path_mask()
+    red = model.reduced
+    k_fixed = None
+    if opt.control_dof is not None:
+        hit = np.nonzero(red.free_full == opt.control_dof)[0]
+        if hit.size != 1:
+            raise ValueError(f"continuation.control_dof = {opt.control_dof} is not a free dof "
+                             f"(allowed: a free dof index of the {model.state_layout.n_nodes * model.state_layout.block} "
+                             "dofs)")
+        k_fixed = int(hit[0])
     res = ContinuationResult(info={**model.info(), "linear_solver": linear.name, "psi": opt.psi})
-    lf = 0.0
-    du_prev, dlf_prev = None, 1.0
-    dl = opt.arc_length
 
     def nns(xc):
         return model.near_nullspace(xc) if linear.needs_near_nullspace else None
 
+    def say(msg):
+        if log_fn:
+            log_fn(msg)
+
+    pt, _ = _tangent_point(model, x, 0.0, linear, nns)
+    res.initial_pivots = pt.pivots
+    dl = opt.arc_length
     while len(res.load_factors) < opt.max_steps:
-        try:
-            x_new, lf_new, du_step, dlf_step, its = _step(model, x, lf, dl, du_prev, dlf_prev,
-                                                         linear, opt, nns, mask)
-        except (_StepFailure, LinearSolverError) as exc:
+        step = _attempt(model, pt, dl, "arc", None, linear, opt, nns, mask)
+        if isinstance(step, Exception):
             res.failed_steps += 1
             dl *= 0.5
-            if log_fn:
-                log_fn(f"arc-length step failed at lf = {lf:.6g} ({exc}); dl -> {dl:.3g}")
+            say(f"arc-length step failed at lf = {pt.lf:.6g} ({step}); dl -> {dl:.3g}")
+            if dl >= opt.dl_min:
+                continue
+            step = _fallback(model, pt, k_fixed, linear, opt, nns, mask, say)
+            if isinstance(step, Exception):
+                res.message = (f"gave up at lf = {pt.lf:.6g}: arc length below dl_min = {opt.dl_min:g} "
+                               f"and no fallback converged ({step})")
+                return res
+            dl = min(max(_norm(step[2], mask), opt.dl_min), opt.dl_max)
+        x_new, lf_new, Du, Dlf, its, control = step
+        if lf_max is not None and pt.lf < lf_max < lf_new * (1 - 1e-12):
+            landed = _attempt(model, pt, None, "load", lf_max - pt.lf, linear, opt, nns, mask)
+            if not isinstance(landed, Exception):
+                x_new, lf_new, Du, Dlf, its, control = landed
+                lf_new = float(lf_max)
+        try:
+            new, R = _tangent_point(model, x_new, lf_new, linear, nns, Du, Dlf)
+        except LinearSolverError as exc:          # singular exactly at the new point
+            res.failed_steps += 1
+            dl *= 0.5
+            say(f"tangent singular at lf = {lf_new:.6g} ({exc}); dl -> {dl:.3g}")
             if dl < opt.dl_min:
-                res.message = f"gave up at lf = {lf:.6g}: arc length below dl_min = {opt.dl_min:g} ({exc})"
+                res.message = f"gave up at lf = {pt.lf:.6g}: singular tangent ({exc})"
                 return res
             continue
-        x, lf, du_prev, dlf_prev = x_new, lf_new, du_step, dlf_step
-        R, _ = model.residual(x, lf, False)
-        res.load_factors.append(lf)
-        res.states.append(x.copy())
+        event = _critical(pt, new)
+        if event:
+            res.events.append((len(res.load_factors), event, lf_new))
+            say(f"{event} between lf = {pt.lf:.6g} and {lf_new:.6g} (negative pivots "
+                f"{pt.pivots and pt.pivots[1]} -> {new.pivots and new.pivots[1]})")
+        pt = new
+        res.load_factors.append(lf_new)
+        res.states.append(x_new.copy())
         res.reactions.append(model.reactions(R))
-        res.arc_lengths.append(dl)
+        res.arc_lengths.append(_norm(Du, mask))
         res.iterations.append(its)
+        res.controls.append(control)
+        res.det_signs.append(None if new.pivots is None else new.pivots[0])
+        res.negative_pivots.append(None if new.pivots is None else new.pivots[1])
+        res.stiffness.append(new.stiffness)
         if on_step is not None:
             on_step(res)
-        if log_fn:
-            log_fn(f"arc-length step {len(res.load_factors)}: lf = {lf:.6g}, dl = {dl:.3g}, {its} iterations")
-        if (stop is not None and stop(model, x, lf)) or (lf_max is not None and lf >= lf_max):
+        say(f"step {len(res.load_factors)} ({control}): lf = {lf_new:.6g}, |Du| = {res.arc_lengths[-1]:.3g}, "
+            f"{its} iterations, negative pivots {res.negative_pivots[-1]}")
+        if (stop is not None and stop(model, x_new, lf_new)) or (lf_max is not None and lf_new >= lf_max):
             res.completed = True
             return res
-        dl = min(max(dl * math.sqrt(opt.target_iterations / max(its, 1)), opt.dl_min), opt.dl_max)
+        factor = math.sqrt(opt.target_iterations / max(its, 1))
+        dl = min(max(dl * min(max(factor, 1 / opt.grow_max), opt.grow_max), opt.dl_min), opt.dl_max)
     res.completed = True
     res.message = f"stopped after max_steps = {opt.max_steps}"
     return res
 
 
-def _step(model, x0, lf0, dl, du_prev, dlf_prev, linear, opt, nns, mask):
-    """One predictor-corrector step; returns (x, lf, Delta u, Delta lf, iterations)."""
+def _norm(v, mask):
+    return float(np.linalg.norm(v[mask]))
+
+
+def _critical(a, b):
+    """'limit point', 'bifurcation' or None between consecutive points a, b (module docstring)."""
+    if a.pivots is None or b.pivots is None:
+        changed = (a.stiffness > 0) != (b.stiffness > 0)
+        return "limit point" if changed else None
+    na, nb = a.pivots[1], b.pivots[1]
+    changed = (na != nb) if (na is not None and nb is not None) else a.pivots[0] != b.pivots[0]
+    if not changed:
+        return None
+    return "limit point" if (a.stiffness > 0) != (b.stiffness > 0) else "bifurcation"
+
+
+def _attempt(model, pt, dl, control, size, linear, opt, nns, mask):
+    """_step, returning the exception instead of raising it on a failed step."""
+    try:
+        return _step(model, pt, dl, control, size, linear, opt, nns, mask)
+    except (_StepFailure, LinearSolverError) as exc:
+        return exc
+
+
+def _fallback(model, pt, k_fixed, linear, opt, nns, mask, say):
+    """The first fallback control that converges from pt, sized like the step that led to pt
+    (displacement: that step's change of the control dof; load: its Delta lf), or the last
+    exception."""
+    exc = _StepFailure("no fallback configured")
+    for control in opt.fallbacks:
+        if control == "displacement":
+            Du = pt.Du if pt.Du is not None else pt.db
+            k = k_fixed if k_fixed is not None else int(np.argmax(np.where(mask, np.abs(Du), -1.0)))
+            delta = float(Du[k]) if pt.Du is not None else float(np.sign(pt.db[k]) * opt.dl_min)
+            size = (k, delta)
+        else:
+            size = pt.Dlf if pt.Du is not None else opt.dl_min / max(math.sqrt(float(pt.db @ pt.db)), 1e-300)
+        step = _attempt(model, pt, None, control, size, linear, opt, nns, mask)
+        if not isinstance(step, Exception):
+            say(f"{control}-controlled fallback step converged from lf = {pt.lf:.6g}")
+            return step
+        say(f"{control}-controlled fallback failed at lf = {pt.lf:.6g} ({step})")
+        exc = step
+    return exc
+
+
+def _step(model, pt, dl, control, size, linear, opt, nns, mask):
+    """One predictor-corrector step from the converged point pt under `control` (module
+    docstring; size: None for arc, (k, delta) for displacement, Delta lf for load); returns
+    (x, lf, Delta u, Delta lf, iterations, control)."""
     red = model.reduced
-    shape = x0.shape
+    shape = pt.x.shape
+    psi2 = opt.psi ** 2
 
     def dot(a, b):
         return float(a[mask] @ b[mask])
 
-    r, q, K = _affine(model, x0, lf0, True)
-    _, db = _solve_two(linear, K, -r, q, nns(x0))
-    qq = float(q @ q)
-    dlf = dl / math.sqrt(dot(db, db) + opt.psi ** 2 * qq)
-    sign = 1.0 if du_prev is None else math.copysign(1.0, dot(du_prev, db) + opt.psi ** 2 * dlf_prev * qq)
-    Dlf = sign * dlf
+    db = pt.db
+    if control == "arc":
+        dlf = dl / math.sqrt(dot(db, db) + psi2 * pt.qq)
+        if pt.Du is None:
+            sign = 1.0
+        elif opt.predictor == "work":
+            sign = math.copysign(1.0, pt.stiffness)
+        else:
+            sign = math.copysign(1.0, dot(pt.Du, db) + psi2 * pt.Dlf * pt.qq)
+        Dlf = sign * dlf
+    elif control == "displacement":
+        k, delta = size
+        if not abs(db[k]) > 1e-14 * np.abs(db).max():
+            raise _StepFailure(f"the load does not move the control dof (db_k = {db[k]:.3e})")
+        Dlf = delta / db[k]
+    else:
+        Dlf = float(size)
     Du = Dlf * db
-    x = x0 + red.expand(Du).reshape(shape)
-    lf = lf0 + Dlf
+    x = pt.x + red.expand(Du).reshape(shape)
+    lf = pt.lf + Dlf
     scale, last_du = None, math.inf
     for it in range(1, opt.max_iter + 1):
-        r, q, K = _affine(model, x, lf, True)
+        _, r, q, K = _affine(model, x, lf, True)
         rn = float(np.linalg.norm(r))
         if not math.isfinite(rn):
             raise _StepFailure(f"non-finite residual in corrector iteration {it}")
@@ -197,24 +381,42 @@ def _step(model, x0, lf0, dl, du_prev, dlf_prev, linear, opt, nns, mask):
             scale = max(float(np.linalg.norm(lf * q)), rn)
         if it > 1 and (rn <= opt.rtol * scale
                        or (rn <= 1e-4 * scale and last_du <= opt.utol * np.abs(Du).max())):
-            return x, lf, Du, Dlf, it - 1
-        da, db = _solve_two(linear, K, -r, q, nns(x))
+            _check_turn(pt, Du, dot, opt)
+            return x, lf, Du, Dlf, it - 1, control
+        da, dbi = _solve_two(linear, K, -r, q, nns(x))
         qq = float(q @ q)
-        w = Du + da
-        if opt.constraint == "riks":
-            den = dot(Du, db) + opt.psi ** 2 * Dlf * qq
+        if control == "arc" and opt.constraint == "riks":
+            den = dot(Du, dbi) + psi2 * Dlf * qq
             if den == 0.0:
                 raise _StepFailure("the normal-plane constraint is tangent to the load direction")
             c = -(dot(Du, da)) / den
+        elif control == "arc":
+            c = _cylinder_root(Du + da, dbi, Du, Dlf, qq, dl, opt.psi, dot)
+        elif control == "displacement":
+            if dbi[k] == 0.0:
+                raise _StepFailure("the load does not move the control dof")
+            c = -da[k] / dbi[k]
         else:
-            c = _cylinder_root(w, db, Du, Dlf, qq, dl, opt.psi, dot)
-        du = da + c * db
+            c = 0.0
+        du = da + c * dbi
         Du = Du + du
         Dlf += c
         lf += c
         x = x + red.expand(du).reshape(shape)
         last_du = float(np.abs(du).max())
     raise _StepFailure(f"no convergence in {opt.max_iter} corrector iterations (|r| = {rn:.3e} of {scale:.3e})")
+
+
+def _check_turn(pt, Du, dot, opt):
+    """Refuse an increment that turns by more than max_turn_deg from the previous one."""
+    if opt.max_turn_deg is None or pt.Du is None:
+        return
+    den = math.sqrt(dot(Du, Du) * dot(pt.Du, pt.Du))
+    if den == 0.0:
+        return
+    angle = math.degrees(math.acos(min(1.0, max(-1.0, dot(Du, pt.Du) / den))))
+    if angle > opt.max_turn_deg:
+        raise _StepFailure(f"the increment turned by {angle:.0f} deg (> max_turn_deg = {opt.max_turn_deg:g})")
 
 
 def _cylinder_root(w, db, Du, Dlf, qq, dl, psi, dot):

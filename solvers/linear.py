@@ -56,6 +56,7 @@ class DirectSolver:
         self.stats = {"solves": 0, "blocks": 1}
         self._pattern = None      # (indptr, indices, permutation or None, chunk bounds)
         self._pool = None
+        self.last_pivots = None   # PivotInfo of the last factorisation
 
     def solve(self, K, b, near_nullspace=None):
         K = sp.csr_matrix(K)
@@ -76,11 +77,13 @@ class DirectSolver:
             return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where)
 
         if len(bounds) == 2:
-            y = block((0, K.shape[0]))
+            parts = [block((0, K.shape[0]))]
         else:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="superlu")
-            y = np.concatenate(list(self._pool.map(block, zip(bounds[:-1], bounds[1:]))))
+            parts = list(self._pool.map(block, zip(bounds[:-1], bounds[1:])))
+        y = np.concatenate([p[0] for p in parts])
+        self.last_pivots = _combine_pivots([p[1] for p in parts])
         x = dc * y
         if perm is not None:
             x[perm] = x.copy()
@@ -128,10 +131,59 @@ def _scaled_rows(K, d, lo, hi):
     return A                 # be factorised as entries: half the time on a flat gel sheet
 
 
+class PivotInfo(tuple):
+    """(det_sign, negative_pivots) of a factorised tangent (solvers/continuation.py reads it to
+    detect critical points): det_sign = sign of det K (+1 or -1); negative_pivots = the number of
+    negative eigenvalues of K (Sylvester's law of inertia: the pivots of a symmetric
+    factorisation P^T D^-1/2 K D^-1/2 P = L U with diagonal pivots only, diag U = the D of L D L^T,
+    have the signs of K's eigenvalues), or None when SuperLU pivoted off the diagonal (then
+    only the determinant's sign is known)."""
+
+    __slots__ = ()
+
+    def __new__(cls, det_sign, negative_pivots):
+        return super().__new__(cls, (int(det_sign), None if negative_pivots is None else int(negative_pivots)))
+
+    det_sign = property(lambda self: self[0])
+    negative_pivots = property(lambda self: self[1])
+
+
+def _permutation_sign(perm):
+    """+1 or -1: the parity of a permutation (from its cycle lengths)."""
+    seen = np.zeros(perm.size, dtype=bool)
+    parity = 0
+    for i in range(perm.size):
+        if not seen[i]:
+            j, length = i, 0
+            while not seen[j]:
+                seen[j] = True
+                j = perm[j]
+                length += 1
+            parity += length - 1
+    return -1 if parity % 2 else 1
+
+
+def _pivots(lu):
+    """PivotInfo of a SuperLU factorisation Pr A Pc = L U (L unit lower triangular): det A =
+    sign(Pr) sign(Pc) prod(diag U); inertia from diag U when Pr = Pc^T (perm_r == perm_c)."""
+    du = lu.U.diagonal()
+    sign = _permutation_sign(lu.perm_r) * _permutation_sign(lu.perm_c) * (-1 if np.sum(du < 0) % 2 else 1)
+    symmetric = np.array_equal(lu.perm_r, lu.perm_c)
+    return PivotInfo(sign, int(np.sum(du < 0)) if symmetric else None)
+
+
+def _combine_pivots(infos):
+    """PivotInfo of a block-diagonal matrix from those of its blocks."""
+    sign = int(np.prod([i.det_sign for i in infos]))
+    neg = None if any(i.negative_pivots is None for i in infos) else sum(i.negative_pivots for i in infos)
+    return PivotInfo(sign, neg)
+
+
 def _factor_solve(A, rhs, where=""):
-    """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, pivot threshold 0.1) and its
-    solve.  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises A^T without a
-    format conversion and solves A x = rhs as (A^T)^T x = rhs."""
+    """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, pivot threshold 0.1), its
+    solve and its PivotInfo.  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
+    A^T without a format conversion and solves A x = rhs as (A^T)^T x = rhs (det and inertia of
+    A^T are those of A)."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
     try:
         lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
@@ -139,7 +191,7 @@ def _factor_solve(A, rhs, where=""):
     except RuntimeError as exc:
         raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
                                 f"factorised (SuperLU: {str(exc).strip()})") from exc
-    return lu.solve(rhs, trans="T")
+    return lu.solve(rhs, trans="T"), _pivots(lu)
 
 
 class AMGKrylovSolver:
@@ -153,6 +205,7 @@ class AMGKrylovSolver:
     name = "amg"
     needs_near_nullspace = True       # the model's near_nullspace(x) seeds the aggregation
     supports_multiple_rhs = False
+    last_pivots = None                # no factorisation: no determinant or inertia
 
     def __init__(self, rtol=1e-12, maxiter=5000, restart=200, cycle="W", saddle_gamma=1.0):
         self.rtol, self.maxiter, self.restart, self.cycle = rtol, maxiter, restart, cycle

@@ -102,11 +102,14 @@ class TransientModel(SolverModel, Protocol):
 class LinearSolver(Protocol):
     """A linear solver as the solvers use it: `name` (recorded in results), capabilities, and
     solve(K, b, near_nullspace=None) -> x (b one right-hand side, or several as columns when
-    supports_multiple_rhs)."""
+    supports_multiple_rhs), and what the last solve learnt of the tangent's inertia
+    (last_pivots: solvers.linear.PivotInfo, None for an iterative solver)."""
 
     name: str
     needs_near_nullspace: bool
     supports_multiple_rhs: bool
+    last_pivots: object   # PivotInfo (det sign, negative pivots) of the last factorisation, or None
+
 
     def solve(self, K, b, near_nullspace=None):
         """x with K x = b."""

@@ -37,6 +37,7 @@ __all__ = [
     "arched_strip",
     "cylindrical_panel",
     "sphere_octant",
+    "sphere_zone",
     "spherical_cap",
     "hemisphere",
     "annulus",
@@ -179,19 +180,23 @@ def arched_strip(span: float, rise: float, width: float, p: int = 2, q: int = 2,
 
 
 def cylindrical_panel(R: float, L: float, half_angle_deg: float, p: int = 2, q: int = 2,
-                      n_u: int | None = None, n_v: int = 1, n_segments: int | None = None
-                      ) -> NurbsSurface:
+                      n_u: int | None = None, n_v: int = 1, n_segments: int | None = None,
+                      centre_angle_deg: float = 0.0) -> NurbsSurface:
     """Cylindrical panel (Scordelis-Lo roof: R = 25, L = 50, 40 deg): axis along y, z up,
-    circumferential angle ``theta`` in ``[-half_angle, half_angle]`` from the vertical,
-    point ``(R sin theta, y, R cos theta)``; u along the arc (x increasing), v along the axis
-    from ``-L/2`` to ``L/2``; apex line at z = R."""
+    circumferential angle ``theta`` from the vertical in ``[c - half_angle, c + half_angle]``
+    (``c = centre_angle_deg``, default 0: symmetric about the apex), point
+    ``(R sin theta, y, R cos theta)``; u along the arc (theta increasing), v along the axis
+    from ``-L/2`` to ``L/2``. E.g. ``half_angle_deg=45, centre_angle_deg=45`` is the quarter
+    from the top (theta = 0) to the side (theta = 90 deg) of a pinched-cylinder octant."""
     if not (R > 0 and L > 0 and 0 < half_angle_deg <= 180):
         raise ValueError(
             f"cylindrical_panel: need R > 0, L > 0, 0 < half_angle_deg <= 180; got {R}, {L}, "
             f"{half_angle_deg}"
         )
-    a = math.radians(half_angle_deg)
-    U, Hu = circular_arc(-a, a, max(p, 2), n_segments)
+    if not math.isfinite(centre_angle_deg):
+        raise ValueError(f"cylindrical_panel: centre_angle_deg must be finite, got {centre_angle_deg}")
+    a, c = math.radians(half_angle_deg), math.radians(centre_angle_deg)
+    U, Hu = circular_arc(c - a, c + a, max(p, 2), n_segments)
     V, s = _line()
     v_pts = np.zeros((2, 3))
     v_pts[:, 1] = -0.5 * L + L * s
@@ -226,6 +231,28 @@ def sphere_octant(R: float, p: int = 2, q: int = 2, n_u: int | None = None,
         raise ValueError(f"sphere_octant: R must be > 0, got {R}")
     h = 0.5 * math.pi
     return _sphere_patch(R, 0.0, h, 0.0, h, p, q, n_u, n_v)
+
+
+def sphere_zone(R: float, lon_deg=(0.0, 90.0), lat_deg=(0.0, 90.0), p: int = 2, q: int = 2,
+                n_u: int | None = None, n_v: int | None = None, n_segments_u: int | None = None,
+                n_segments_v: int | None = None) -> NurbsSurface:
+    """Zone of the sphere of radius ``R`` centred at the origin: longitude (from the +x axis
+    toward +y) in ``lon_deg``, latitude (from the equator z = 0 toward the +z pole) in
+    ``lat_deg``, both increasing pairs in degrees; u = longitude, v = latitude, point
+    ``R (cos lat cos lon, cos lat sin lon, sin lat)``. A latitude range ending below 90 deg leaves
+    a hole at the pole (the pinched hemisphere with an 18 deg hole: ``lat_deg=(0, 72)``); one
+    reaching 90 deg collapses the v = 1 row to the pole. Area
+    ``R^2 (lon1 - lon0) (sin lat1 - sin lat0)`` (angles in rad)."""
+    lo0, lo1 = (float(a) for a in lon_deg)
+    la0, la1 = (float(a) for a in lat_deg)
+    if not R > 0:
+        raise ValueError(f"sphere_zone: R must be > 0, got {R}")
+    if not (math.isfinite(lo0) and math.isfinite(lo1) and 0 < lo1 - lo0 <= 360):
+        raise ValueError(f"sphere_zone: lon_deg must increase by (0, 360] deg, got {lon_deg!r}")
+    if not (-90 <= la0 < la1 <= 90):
+        raise ValueError(f"sphere_zone: lat_deg must satisfy -90 <= lat0 < lat1 <= 90, got {lat_deg!r}")
+    r = math.radians
+    return _sphere_patch(R, r(lo0), r(lo1), r(la0), r(la1), p, q, n_u, n_v, n_segments_u, n_segments_v)
 
 
 def spherical_cap(R: float, cap_angle_deg: float = 90.0, p: int = 2, q: int = 2,

@@ -11,6 +11,7 @@ prolongation operators between the coarse and fine spline spaces.
 """
 from __future__ import annotations
 
+import math
 from math import comb
 
 import numpy as np
@@ -305,6 +306,54 @@ class NurbsSurface:
         Suv = np.einsum("na,nai->ni", b.ddR[..., 2], Pl)
         return S, Su, Sv, Suu, Svv, Suv
 
+    # ------------------------------------------------------------------ rigid motions
+    def translate(self, offset) -> "NurbsSurface":
+        """Translate by the 3-vector ``offset`` (F2: a NURBS is affine-invariant, so moving the
+        control points moves the surface exactly). In place; returns ``self``."""
+        d = np.asarray(offset, dtype=float)
+        if d.shape != (3,) or not np.all(np.isfinite(d)):
+            raise ValueError(f"offset: need a finite 3-vector, got {offset!r}")
+        self.P = self.P + d
+        return self
+
+    def rotate(self, axis, angle_deg: float, centre=(0.0, 0.0, 0.0)) -> "NurbsSurface":
+        """Rotate by ``angle_deg`` (right-handed) about the line through ``centre`` along
+        ``axis`` ('x', 'y', 'z' or a non-zero 3-vector); exact (F2, affine invariance).
+        In place; returns ``self``."""
+        n = _unit(axis, "axis")
+        a = math.radians(float(angle_deg))
+        if not math.isfinite(a):
+            raise ValueError(f"angle_deg: need a finite angle, got {angle_deg!r}")
+        K = np.array([[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]])
+        Q = np.eye(3) + math.sin(a) * K + (1.0 - math.cos(a)) * (K @ K)      # Rodrigues
+        c = _point(centre, "centre")
+        self.P = (self.P - c) @ Q.T + c
+        return self
+
+    def mirror(self, normal, point=(0.0, 0.0, 0.0)) -> "NurbsSurface":
+        """Reflect in the plane through ``point`` with normal ``normal`` ('x', 'y', 'z' or a
+        non-zero 3-vector); exact (F2). A reflection reverses the orientation: the normal
+        a_1 x a_2 (the side a follower pressure acts on, F6) turns to the other side; follow with
+        :meth:`reverse` to keep it. In place; returns ``self``."""
+        n = _unit(normal, "normal")
+        c = _point(point, "point")
+        d = (self.P - c) @ n
+        self.P = self.P - 2.0 * d[..., None] * n
+        return self
+
+    def reverse(self, direction) -> "NurbsSurface":
+        """Reverse the parameter ``direction`` ('u'/0 or 'v'/1): the same surface with
+        u -> U[0] + U[-1] - u, so sides u0 and u1 swap and the normal a_1 x a_2 turns over (F2).
+        In place; returns ``self``."""
+        d = self._dir(direction)
+        if d == 0:
+            self.U = self.U[0] + self.U[-1] - self.U[::-1]
+            self.P, self.W = self.P[::-1].copy(), self.W[::-1].copy()
+        else:
+            self.V = self.V[0] + self.V[-1] - self.V[::-1]
+            self.P, self.W = self.P[:, ::-1].copy(), self.W[:, ::-1].copy()
+        return self
+
     # ------------------------------------------------------------------ refinement
     @staticmethod
     def _dir(direction) -> int:
@@ -368,3 +417,25 @@ class NurbsSurface:
             if new.size:
                 self.insert_knots(d, new)
         return self
+
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+def _unit(axis, name):
+    """Unit 3-vector of 'x', 'y', 'z' or a non-zero finite 3-vector; ValueError naming `name`."""
+    v = np.asarray(_AXES.get(axis, axis) if isinstance(axis, str) else axis, dtype=float)
+    if isinstance(axis, str) and axis not in _AXES:
+        raise ValueError(f"{name}: need 'x', 'y', 'z' or a non-zero 3-vector, got {axis!r}")
+    nrm = float(np.linalg.norm(v)) if v.shape == (3,) else 0.0
+    if not (math.isfinite(nrm) and nrm > 0):
+        raise ValueError(f"{name}: need 'x', 'y', 'z' or a non-zero finite 3-vector, got {axis!r}")
+    return v / nrm
+
+
+def _point(p, name):
+    """Finite 3-vector; ValueError naming `name`."""
+    v = np.asarray(p, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: need a finite 3-vector, got {p!r}")
+    return v
