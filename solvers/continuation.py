@@ -22,17 +22,21 @@ snap-backs); the first step loads (Delta lf > 0).  Corrector: per iteration K da
 of the quadratic whose new Delta u makes the smaller angle with the old one; Riks: linear;
 displacement: du_k = 0; load: c = 0).
 
-A step fails on non-convergence, complex roots, a non-finite residual, a singular tangent, or a
-turn of more than max_turn_deg between consecutive increments over the path dofs (a path that
-jumps to another branch or reverses without a critical point).  A failed step halves Delta l
+A step fails on non-convergence, complex roots, a non-finite residual, a singular tangent, or
+(arc control) a turn of more than max_turn_deg between consecutive increments over the path dofs
+(a path that jumps to another branch or reverses without a critical point).  A failed step halves Delta l
 and retries from the last converged point; below dl_min the fallbacks (displacement control,
-then load control, each sized like the last accepted step) are tried before giving up.  Delta l
+then load control, each sized like the last accepted step) are tried before giving up.  When
+every step from a point turns too far even at 1/16 of the length of the step that led there,
+that step is undone (once per point) and retried at a quarter of its length: it had most likely
+jumped onto another branch near a critical point.  Delta l
 adapts as Delta l sqrt(target / iterations), by at most a factor grow_max per step.  A step
 that passes lf_max is replaced by a load-controlled step that lands on lf_max.
 
 Critical points: after every accepted step the tangent at the new point is factorised for the
 next predictor; the direct solver reports sign(det K) and the number of negative pivots
-(solvers.linear.PivotInfo).  A change of the negative-pivot count (or of the determinant's sign
+(solvers.linear.PivotInfo; solve_arclength makes "direct" with inertia=True: diagonal pivots
+only, so that the count is known at every point).  A change of the negative-pivot count (or of the determinant's sign
 where the count is unknown) between consecutive points marks a critical point in between:
 a limit point when the stiffness parameter q.db changes sign with it (db = K^-1 q passes
 through infinity: the critical mode does work on the load), a bifurcation point when it does
@@ -40,7 +44,9 @@ not (the critical mode is orthogonal to the load).  Branch switching is not atte
 run stays on the fundamental path and reports the event.
 
 Convergence: ||r|| <= rtol max(||lf q||, ||r_1||) (r_1: residual after the predictor), or at
-round-off ||r|| <= 1e-4 of that scale with ||du||_inf <= utol ||Delta u||_inf.
+round-off ||r|| <= 1e-4 of that scale with ||du||_inf <= utol ||Delta u||_inf, or ||r|| <= 1e-8
+of it without halving in the last iteration (a nearly singular tangent near a critical point
+amplifies the residual's round-off: the corrector stalls there).
 """
 import math
 from dataclasses import dataclass, field
@@ -50,6 +56,8 @@ import numpy as np
 from .linear import LinearSolverError, make_linear_solver
 
 CONTROLS = ("arc", "displacement", "load")
+STALL = 1e-8          # a corrector whose residual stalls below STALL of its scale has converged
+BACKTRACK = 1 / 16    # turn failures down to this fraction of the last step's length undo that step
 FALLBACKS = ("displacement", "load")
 
 
@@ -149,6 +157,10 @@ class _StepFailure(RuntimeError):
     pass
 
 
+class _TurnFailure(_StepFailure):
+    """The increment turned by more than max_turn_deg."""
+
+
 def _solve_two(linear, K, b1, b2, nns):
     """K^-1 [b1, b2]: one factorisation where the solver takes several right-hand sides."""
     if linear.supports_multiple_rhs:
@@ -212,7 +224,8 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
                          "must be 0 (use solve_static for displacement control)")
     if lf_max is not None and not (math.isfinite(lf_max) and lf_max > 0):
         raise ValueError(f"lf_max must be a finite number > 0 or None, got {lf_max!r}")
-    linear = make_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
+    linear = (make_linear_solver(linear_solver, **({"inertia": True} if linear_solver == "direct" else {}))
+              if isinstance(linear_solver, str) else linear_solver)
     mask = model.path_mask()
     red = model.reduced
     k_fixed = None
@@ -234,6 +247,8 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
 
     pt, _ = _tangent_point(model, x, 0.0, linear, nns)
     res.initial_pivots = pt.pivots
+    points = [pt]                       # the accepted points, for backtracking
+    backtracked = set()
     dl = opt.arc_length
     while len(res.load_factors) < opt.max_steps:
         step = _attempt(model, pt, dl, "arc", None, linear, opt, nns, mask)
@@ -241,6 +256,16 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
             res.failed_steps += 1
             dl *= 0.5
             say(f"arc-length step failed at lf = {pt.lf:.6g} ({step}); dl -> {dl:.3g}")
+            if (isinstance(step, _TurnFailure) and pt.Du is not None and len(points) > 1
+                    and dl < BACKTRACK * _norm(pt.Du, mask) and len(points) not in backtracked):
+                backtracked.add(len(points))
+                dl = 0.25 * _norm(pt.Du, mask)
+                points.pop()
+                _drop_last(res)
+                pt = points[-1]
+                say(f"the step to lf = {res_lf(points)} turns every way on: it is undone (it may have "
+                    f"jumped to another branch); dl -> {dl:.3g}")
+                continue
             if dl >= opt.dl_min:
                 continue
             step = _fallback(model, pt, k_fixed, linear, opt, nns, mask, say)
@@ -249,11 +274,11 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
                                f"and no fallback converged ({step})")
                 return res
             dl = min(max(_norm(step[2], mask), opt.dl_min), opt.dl_max)
-        x_new, lf_new, Du, Dlf, its, control = step
+        x_new, lf_new, Du, Dlf, its, control, sign0 = step
         if lf_max is not None and pt.lf < lf_max < lf_new * (1 - 1e-12):
             landed = _attempt(model, pt, None, "load", lf_max - pt.lf, linear, opt, nns, mask)
             if not isinstance(landed, Exception):
-                x_new, lf_new, Du, Dlf, its, control = landed
+                x_new, lf_new, Du, Dlf, its, control, sign0 = landed
                 lf_new = float(lf_max)
         try:
             new, R = _tangent_point(model, x_new, lf_new, linear, nns, Du, Dlf)
@@ -265,12 +290,13 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
                 res.message = f"gave up at lf = {pt.lf:.6g}: singular tangent ({exc})"
                 return res
             continue
-        event = _critical(pt, new)
+        event = _critical(pt, new, sign0, mask, opt.psi)
         if event:
             res.events.append((len(res.load_factors), event, lf_new))
             say(f"{event} between lf = {pt.lf:.6g} and {lf_new:.6g} (negative pivots "
                 f"{pt.pivots and pt.pivots[1]} -> {new.pivots and new.pivots[1]})")
         pt = new
+        points.append(pt)
         res.load_factors.append(lf_new)
         res.states.append(x_new.copy())
         res.reactions.append(model.reactions(R))
@@ -294,20 +320,40 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
     return res
 
 
+def res_lf(points):
+    """Load factor of the last accepted point (for messages)."""
+    return f"{points[-1].lf:.6g}"
+
+
+def _drop_last(res):
+    """Remove the last accepted step from res (backtracking), with the events seen at it."""
+    n = len(res.load_factors) - 1
+    for name in ("load_factors", "states", "reactions", "arc_lengths", "iterations", "controls", "det_signs",
+                 "negative_pivots", "stiffness"):
+        getattr(res, name).pop()
+    res.events = [e for e in res.events if e[0] != n]
+
+
 def _norm(v, mask):
     return float(np.linalg.norm(v[mask]))
 
 
-def _critical(a, b):
-    """'limit point', 'bifurcation' or None between consecutive points a, b (module docstring)."""
+def _critical(a, b, sign0, mask, psi):
+    """'limit point', 'bifurcation' or None between consecutive points a, b (module docstring):
+    the negative-pivot count (or the determinant's sign) changed; a limit point when the load
+    rate along the path changed sign with it (the predictor's Delta lf sign leaving a, sign0,
+    against that of the path's continuation at b: b.Du . b.db + psi^2 b.Dlf q.q), a bifurcation
+    when it did not.  Without pivots (iterative solver) only a sign change of the load rate is
+    seen, reported as a limit point."""
+    rate = math.copysign(1.0, float(b.Du[mask] @ b.db[mask]) + psi ** 2 * b.Dlf * b.qq)
+    turned = rate != sign0
     if a.pivots is None or b.pivots is None:
-        changed = (a.stiffness > 0) != (b.stiffness > 0)
-        return "limit point" if changed else None
+        return "limit point" if turned else None
     na, nb = a.pivots[1], b.pivots[1]
     changed = (na != nb) if (na is not None and nb is not None) else a.pivots[0] != b.pivots[0]
     if not changed:
         return None
-    return "limit point" if (a.stiffness > 0) != (b.stiffness > 0) else "bifurcation"
+    return "limit point" if turned else "bifurcation"
 
 
 def _attempt(model, pt, dl, control, size, linear, opt, nns, mask):
@@ -343,7 +389,7 @@ def _fallback(model, pt, k_fixed, linear, opt, nns, mask, say):
 def _step(model, pt, dl, control, size, linear, opt, nns, mask):
     """One predictor-corrector step from the converged point pt under `control` (module
     docstring; size: None for arc, (k, delta) for displacement, Delta lf for load); returns
-    (x, lf, Delta u, Delta lf, iterations, control)."""
+    (x, lf, Delta u, Delta lf, iterations, control, sign of the predictor's Delta lf)."""
     red = model.reduced
     shape = pt.x.shape
     psi2 = opt.psi ** 2
@@ -368,10 +414,11 @@ def _step(model, pt, dl, control, size, linear, opt, nns, mask):
         Dlf = delta / db[k]
     else:
         Dlf = float(size)
+    sign0 = math.copysign(1.0, Dlf)
     Du = Dlf * db
     x = pt.x + red.expand(Du).reshape(shape)
     lf = pt.lf + Dlf
-    scale, last_du = None, math.inf
+    scale, last_du, last_rn = None, math.inf, math.inf
     for it in range(1, opt.max_iter + 1):
         _, r, q, K = _affine(model, x, lf, True)
         rn = float(np.linalg.norm(r))
@@ -380,9 +427,12 @@ def _step(model, pt, dl, control, size, linear, opt, nns, mask):
         if scale is None:
             scale = max(float(np.linalg.norm(lf * q)), rn)
         if it > 1 and (rn <= opt.rtol * scale
-                       or (rn <= 1e-4 * scale and last_du <= opt.utol * np.abs(Du).max())):
-            _check_turn(pt, Du, dot, opt)
-            return x, lf, Du, Dlf, it - 1, control
+                       or (rn <= 1e-4 * scale and last_du <= opt.utol * np.abs(Du).max())
+                       or (rn <= STALL * scale and rn > 0.5 * last_rn)):
+            if control == "arc":
+                _check_turn(pt, Du, dot, opt)
+            return x, lf, Du, Dlf, it - 1, control, sign0
+        last_rn = rn
         da, dbi = _solve_two(linear, K, -r, q, nns(x))
         qq = float(q @ q)
         if control == "arc" and opt.constraint == "riks":
@@ -416,7 +466,7 @@ def _check_turn(pt, Du, dot, opt):
         return
     angle = math.degrees(math.acos(min(1.0, max(-1.0, dot(Du, pt.Du) / den))))
     if angle > opt.max_turn_deg:
-        raise _StepFailure(f"the increment turned by {angle:.0f} deg (> max_turn_deg = {opt.max_turn_deg:g})")
+        raise _TurnFailure(f"the increment turned by {angle:.0f} deg (> max_turn_deg = {opt.max_turn_deg:g})")
 
 
 def _cylinder_root(w, db, Du, Dlf, qq, dl, psi, dot):

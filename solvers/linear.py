@@ -49,10 +49,14 @@ class DirectSolver:
     needs_near_nullspace = False
     supports_multiple_rhs = True      # b may hold several right-hand sides as columns
 
-    def __init__(self, threads=None):
+    def __init__(self, threads=None, inertia=False):
         if threads is not None and (int(threads) != threads or threads < 1):
             raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
         self.threads = int(threads) if threads is not None else _cpu_count()
+        # inertia: diagonal pivots only (pivot threshold 0), so that every factorisation of a
+        # symmetric tangent gives its inertia (PivotInfo); the default threshold 0.1 may pivot
+        # off the diagonal, and then only the determinant's sign is known
+        self.pivot_threshold = 0.0 if inertia else 0.1
         self.stats = {"solves": 0, "blocks": 1}
         self._pattern = None      # (indptr, indices, permutation or None, chunk bounds)
         self._pool = None
@@ -74,7 +78,7 @@ class DirectSolver:
         def block(lo_hi):
             lo, hi = lo_hi
             where = "" if len(bounds) == 2 else f" (independent block of rows {lo}:{hi})"
-            return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where)
+            return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where, self.pivot_threshold)
 
         if len(bounds) == 2:
             parts = [block((0, K.shape[0]))]
@@ -179,14 +183,15 @@ def _combine_pivots(infos):
     return PivotInfo(sign, neg)
 
 
-def _factor_solve(A, rhs, where=""):
-    """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, pivot threshold 0.1), its
+def _factor_solve(A, rhs, where="", pivot_threshold=0.1):
+    """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, diagonal pivot threshold
+    0.1, or 0 for the inertia of every factorisation), its
     solve and its PivotInfo.  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
     A^T without a format conversion and solves A x = rhs as (A^T)^T x = rhs (det and inertia of
     A^T are those of A)."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
     try:
-        lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1,
+        lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=pivot_threshold,
                        options={"SymmetricMode": True})
     except RuntimeError as exc:
         raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "

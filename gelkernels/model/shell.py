@@ -178,6 +178,25 @@ class ShellModel:
         b = self.block * int(node)
         self.point_forces[b: b + 3] += np.asarray(force, dtype=float)
 
+    def add_point_force_at(self, u, v, force):
+        """Dead force [N] at the surface point of parameters (u, v), anywhere on the patch: the
+        consistent nodal forces f_A = R_A(u, v) force, whose work f_A . x_A is force . x(u, v)
+        (F2, F6); at a corner of the patch it is the corner control point's force."""
+        (u0, u1), (v0, v1) = self.surface.domain
+        if not (u0 <= u <= u1 and v0 <= v <= v1):
+            raise ValueError(f"point force: (u, v) = ({u!r}, {v!r}) outside the parameter domain "
+                             f"[{u0:g}, {u1:g}] x [{v0:g}, {v1:g}]")
+        f = np.asarray(force, dtype=float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            raise ValueError(f"point force: force must be a finite 3-vector, got {force!r}")
+        b = self.surface.basis(np.array([float(u)]), np.array([float(v)]))
+        idx = self.block * b.conn[0][:, None] + np.arange(3)
+        np.add.at(self.point_forces, idx, b.R[0][:, None] * f)
+
+    def boundary_nodes(self):
+        """Control points on the four sides of the patch (sorted, each once)."""
+        return np.unique(np.concatenate([self._side(s) for s in ("u0", "u1", "v0", "v1")]))
+
     def add_edge_force(self, side, force):
         """Dead traction [N/mm] per unit initial length on a side."""
         self._side(side)

@@ -1,0 +1,177 @@
+"""Three large-deformation shell benchmarks of Sze, Liu & Lo (2004), each traced to its maximum
+load in one arc-length run (solvers/continuation.py; docs/continuation.md, docs/verification.md):
+
+- slit annular plate under a lifting line force (Sze 3.3): annulus R_i = 6, R_o = 10, t = 0.03,
+  E = 21e6, nu = 0, one lip of the slit clamped, the other lifted by q = 0.8 per unit length;
+  W at A (r = R_i) and B (r = R_o) of the loaded lip;
+- pinched hemispherical shell with an 18 deg hole (Sze 3.4): R = 10, t = 0.04, E = 6.825e7,
+  nu = 0.3, four alternating radial forces of P_max = 400 on the equator (quarter model: two forces
+  of P/2 = 200, symmetry on x = 0 and y = 0); V_A (outward, at the pulled point (0, R, 0)) and
+  -U_B (inward, at the pushed point (R, 0, 0));
+- pinched cylinder on rigid end diaphragms (Sze's pinched cylinder): L = 200, R = 100, t = 1,
+  E = 3e4, nu = 0.3, two opposite radial forces P_max = 12000 at mid-length (octant model: P/4);
+  the radial deflection W_A under the load.
+
+Run: python examples/sze_benchmarks.py [--case slit|hemisphere|cylinder|all] [--backend taichi]
+writes out/sze_<case>.json (the path, the table comparison, the step log, the critical points).
+"""
+import argparse
+import json
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from gelkernels.model.materials import SaintVenantKirchhoff, Section  # noqa: E402
+from gelkernels.model.shell import ShellModel  # noqa: E402
+from gelkernels.nurbs.element_data import corner_index  # noqa: E402
+from gelkernels.nurbs.geometry import annulus, cylindrical_panel, sphere_zone  # noqa: E402
+from solvers.continuation import ContinuationOptions, solve_arclength  # noqa: E402
+
+# Sze, Liu & Lo (2004), Table 4a (10x80 S4R): P/P_max, W_A, W_B
+SLIT_TABLE = np.array([
+    [0.025, 1.305, 1.789], [0.05, 2.455, 3.370], [0.075, 3.435, 4.720], [0.10, 4.277, 5.876],
+    [0.125, 5.007, 6.872], [0.15, 5.649, 7.736], [0.20, 6.725, 9.160], [0.25, 7.602, 10.288],
+    [0.30, 8.340, 11.213], [0.35, 8.974, 11.992], [0.40, 9.529, 12.661], [0.45, 10.023, 13.247],
+    [0.50, 10.468, 13.768], [0.55, 10.876, 14.240], [0.60, 11.257, 14.674], [0.65, 11.620, 15.081],
+    [0.70, 11.970, 15.469], [0.75, 12.310, 15.842], [0.80, 12.642, 16.202], [0.85, 12.966, 16.550],
+    [0.90, 13.282, 16.886], [0.95, 13.590, 17.212], [1.00, 13.891, 17.528]])
+# Sze, Liu & Lo (2004), Table 5a (16x16 S4R on the quarter): P/P_max, V_A, -U_B
+HEMI_TABLE = np.array([
+    [0.05, 0.855, 0.955], [0.10, 1.499, 1.840], [0.15, 1.969, 2.604], [0.20, 2.321, 3.261],
+    [0.25, 2.596, 3.833], [0.30, 2.819, 4.339], [0.35, 3.002, 4.790], [0.40, 3.158, 5.196],
+    [0.45, 3.291, 5.565], [0.50, 3.406, 5.902], [0.55, 3.508, 6.212], [0.60, 3.598, 6.497],
+    [0.65, 3.678, 6.761], [0.70, 3.750, 7.006], [0.75, 3.816, 7.234], [0.80, 3.875, 7.448],
+    [0.85, 3.929, 7.647], [0.90, 3.979, 7.835], [0.95, 4.025, 8.011], [1.00, 4.067, 8.178]])
+# Linear radial deflection under the load of the pinched cylinder on rigid diaphragms,
+# L/R = 2, R/t = 100, nu = 0.3: W = 164.24 P / (E t) (Lindberg, Olson & Cowper 1969)
+CYL_LINEAR = 164.24
+
+
+def slit_annular_plate(backend=None, p=3, n_circ=32, n_rad=4):
+    """(model, monitor) of the slit annular plate; the annulus's seam (u = 0 / 1) is the slit:
+    u0 clamped, u1 carries the line force q = 0.8 per unit length along +z at load factor 1;
+    monitor(x) -> (W_A, W_B) at r = 6 and r = 10 of the loaded lip."""
+    m = ShellModel(annulus(6.0, 10.0, p=p, q=p, n_u=n_circ, n_v=n_rad), SaintVenantKirchhoff(21e6, 0.0),
+                   Section(0.03, 3), backend=backend)
+    m.clamp("u0")
+    m.add_edge_force("u1", (0.0, 0.0, 0.8))
+    uv = (np.array([1.0, 1.0]), np.array([0.0, 1.0]))
+    return m, lambda x: m.displacement_at(x, *uv)[:, 2]
+
+
+def pinched_hemisphere(backend=None, p=3, n=16):
+    """(model, monitor) of the quarter hemisphere with the 18 deg hole (sphere_zone 0..90 deg in
+    longitude, 0..72 deg in latitude): symmetry on y = 0 (u0) and x = 0 (u1), z held at the
+    middle control point of the hole's edge (rigid translation; no reaction), force +P/2 y at
+    A = (0, R, 0) and -P/2 x at B = (R, 0, 0) with P = 400 at load factor 1;
+    monitor(x) -> (V_A, -U_B)."""
+    s = sphere_zone(10.0, (0.0, 90.0), (0.0, 72.0), p=p, q=p, n_u=n, n_v=n)
+    m = ShellModel(s, SaintVenantKirchhoff(6.825e7, 0.3), Section(0.04, 3), backend=backend)
+    m.symmetry("u0", "y")
+    m.symmetry("u1", "x")
+    hole = m._side("v1")
+    m.fix_nodes([hole[len(hole) // 2]], "z")
+    A, B = corner_index(s, "u1v0"), corner_index(s, "u0v0")
+    m.add_point_force(A, (0.0, 200.0, 0.0))
+    m.add_point_force(B, (-200.0, 0.0, 0.0))
+
+    def monitor(x):
+        d = x.reshape(-1, 3) - m.disc.X
+        return np.array([d[A, 1], -d[B, 0]])
+
+    return m, monitor
+
+
+def pinched_cylinder(backend=None, p=3, n=16):
+    """(model, monitor) of the octant of the pinched cylinder: theta from the top (0) to the side
+    (90 deg), y from the mid-section (0, symmetry) to the diaphragm (100); symmetry on z = 0
+    (u1, theta = 90), x = 0 (u0, theta = 0) and y = 0 (v0); rigid diaphragm on y = 100 (x, z
+    fixed); force -P/4 z at the top of the mid-section, P = 12000 at load factor 1;
+    monitor(x) -> (W_A,) the inward radial deflection under the load."""
+    s = cylindrical_panel(100.0, 100.0, 45.0, p=p, q=p, n_u=n, n_v=n, centre_angle_deg=45.0)
+    s.translate((0.0, 50.0, 0.0))
+    m = ShellModel(s, SaintVenantKirchhoff(3e4, 0.3), Section(1.0, 3), backend=backend)
+    m.symmetry("u0", "x")
+    m.symmetry("u1", "z")
+    m.symmetry("v0", "y")
+    m.rigid_diaphragm("v1", "y")
+    A = corner_index(s, "u0v0")
+    m.add_point_force(A, (0.0, 0.0, -3000.0))
+
+    def monitor(x):
+        return np.array([m.disc.X[A, 2] - x.reshape(-1, 3)[A, 2]])
+
+    return m, monitor
+
+
+CASES = {
+    "slit": (slit_annular_plate, dict(arc_length=1.0, dl_max=2.0)),
+    "hemisphere": (pinched_hemisphere, dict(arc_length=0.5, dl_max=1.0)),
+    "cylinder": (pinched_cylinder, dict(arc_length=2.0, dl_max=5.0)),
+}
+
+
+def trace(case, backend=None, lf_max=1.0, mesh=None, log_fn=None, **opts):
+    """Trace a case from 0 to lf_max in one arc-length run: (result, load factors, monitor
+    values per step (n_steps, k), model, wall seconds)."""
+    build, defaults = CASES[case]
+    m, monitor = build(backend, **(mesh or {}))
+    t0 = time.perf_counter()
+    res = solve_arclength(m, ContinuationOptions(**{**defaults, **opts}), lf_max=lf_max, log_fn=log_fn)
+    wall = time.perf_counter() - t0
+    vals = np.array([monitor(x) for x in res.states])
+    return res, np.array(res.load_factors), vals, m, wall
+
+
+def compare(lfs, vals, table):
+    """Our monitor values interpolated along the (monotone in lf) path at the table's load
+    levels, beside the table: rows (P/P_max, ours..., theirs..., relative errors...)."""
+    lf = np.r_[0.0, lfs]
+    v = np.vstack([np.zeros(vals.shape[1]), vals])
+    if np.any(np.diff(lf) <= 0):
+        raise ValueError("the path is not monotone in the load factor: no interpolation at load levels")
+    ours = np.column_stack([np.interp(table[:, 0], lf, v[:, k]) for k in range(v.shape[1])])
+    theirs = table[:, 1:]
+    return np.column_stack([table[:, 0], ours, theirs, ours / theirs - 1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--case", choices=[*CASES, "all"], default="all")
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--p", type=int, default=3)
+    ap.add_argument("--n", type=int, nargs="*", default=None, help="mesh: slit n_circ n_rad; others n")
+    ap.add_argument("--out", default="out")
+    a = ap.parse_args(argv)
+    out = pathlib.Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for case in (CASES if a.case == "all" else [a.case]):
+        mesh = {"p": a.p}
+        if a.n:
+            mesh.update(dict(zip(("n_circ", "n_rad") if case == "slit" else ("n",), a.n)))
+        res, lfs, vals, m, wall = trace(case, a.backend, mesh=mesh, log_fn=print)
+        rec = {"case": case, "mesh": mesh, "completed": res.completed, "message": res.message,
+               "steps": len(lfs), "failed_steps": res.failed_steps, "wall_s": wall,
+               "corrector_iterations": int(sum(res.iterations)), "controls": res.controls,
+               "events": res.events, "initial_pivots": list(res.initial_pivots or []),
+               "negative_pivots": res.negative_pivots, "load_factors": lfs.tolist(),
+               "monitor": vals.tolist(), "info": res.info}
+        table = {"slit": SLIT_TABLE, "hemisphere": HEMI_TABLE}.get(case)
+        if table is not None and res.completed:
+            rec["comparison"] = compare(lfs, vals, table).tolist()
+        if case == "cylinder":
+            rec["linear_reference_at_lf"] = {"coefficient": CYL_LINEAR,
+                                             "W_per_lf": CYL_LINEAR * 12000 / (3e4 * 1.0)}
+        (out / f"sze_{case}.json").write_text(json.dumps(rec, indent=1))
+        print(f"{case}: {len(lfs)} steps ({res.failed_steps} failed), lf = {lfs[-1] if len(lfs) else math.nan:.4g}, "
+              f"monitor {vals[-1] if len(vals) else None}, {wall:.0f} s; events {res.events}")
+
+
+if __name__ == "__main__":
+    main()
