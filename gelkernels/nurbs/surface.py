@@ -424,9 +424,9 @@ _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 def _unit(axis, name):
     """Unit 3-vector of 'x', 'y', 'z' or a non-zero finite 3-vector; ValueError naming `name`."""
-    v = np.asarray(_AXES.get(axis, axis) if isinstance(axis, str) else axis, dtype=float)
     if isinstance(axis, str) and axis not in _AXES:
         raise ValueError(f"{name}: need 'x', 'y', 'z' or a non-zero 3-vector, got {axis!r}")
+    v = np.asarray(_AXES[axis] if isinstance(axis, str) else axis, dtype=float)
     nrm = float(np.linalg.norm(v)) if v.shape == (3,) else 0.0
     if not (math.isfinite(nrm) and nrm > 0):
         raise ValueError(f"{name}: need 'x', 'y', 'z' or a non-zero finite 3-vector, got {axis!r}")
