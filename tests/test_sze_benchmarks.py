@@ -1,0 +1,88 @@
+"""Sze, Liu & Lo (2004) large-deformation benchmarks traced by arc length in one run
+(examples/sze_benchmarks.py; docs/verification.md, "Path following"): the slit annular plate and
+the pinched hemisphere against the published tables, the pinched cylinder against the linear
+reference and against load stepping.  Default runs cover the first part of each path on the
+meshes of docs/verification.md; the full traces are marked slow."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+
+import sze_benchmarks as S  # noqa: E402
+from solvers.static import solve_static  # noqa: E402
+
+
+def _table_errors(case, backend, mesh, lf_max, table):
+    res, lfs, vals, _, _ = S.trace(case, backend, lf_max=lf_max, mesh=mesh)
+    assert res.completed and lfs[-1] == lf_max, res.message
+    rows = table[table[:, 0] <= lf_max + 1e-12]
+    cmp = S.compare(lfs, vals, rows)
+    k = (cmp.shape[1] - 1) // 3
+    return res, cmp[:, 1 + 2 * k:]
+
+
+def test_slit_annular_plate_first_tenth(backend):
+    """Slit annular plate, 32 x 4 cubic elements (circumference x radius), to 0.1 P_max: W_A and
+    W_B within 0.5% of Sze's Table 4a at its 4 load levels (measured -0.34% at most), no failed
+    step, no critical point."""
+    res, err = _table_errors("slit", backend, dict(p=3, n_circ=32, n_rad=4), 0.1, S.SLIT_TABLE)
+    assert np.abs(err).max() < 0.005, err
+    assert res.failed_steps == 0 and res.events == []
+
+
+def test_pinched_hemisphere_first_tenth(backend):
+    """Pinched hemisphere (18 deg hole), quarter model 12 x 12 cubic, to 0.1 P_max: V_A and -U_B
+    within 2% of Sze's Table 5a (measured -0.9% and -1.5% at 0.1 P_max; the coarse mesh is
+    stiffer), no failed step."""
+    res, err = _table_errors("hemisphere", backend, dict(p=3, n=12), 0.1, S.HEMI_TABLE)
+    assert np.abs(err).max() < 0.02 and np.all(err < 0), err
+    assert res.failed_steps == 0
+
+
+def test_pinched_cylinder_linear_and_first_steps(backend):
+    """Pinched cylinder octant, 16 x 16 cubic: at load 1e-6 P_max the deflection under the load is
+    within 1.5% of the linear 164.24 P / (E t) (measured -1.2%; -0.16% on 32 x 32); the first
+    arc-length points (to 0.03 P_max) equal the load-stepping solutions at their load factors."""
+    m, mon = S.pinched_cylinder(backend, p=3, n=16)
+    eps = 1e-6
+    w = mon(solve_static(m, [eps]).x)[0] / eps
+    assert abs(w / (S.CYL_LINEAR * 12000 / 3e4) - 1) < 0.015
+    res, lfs, vals, m, _ = S.trace("cylinder", backend, lf_max=0.03, mesh=dict(p=3, n=16))
+    assert res.completed and lfs[-1] == 0.03, res.message
+    ref = solve_static(m, lfs)
+    for x, y in zip(res.states, ref.states):
+        assert np.abs(x - y).max() <= 1e-7 * np.abs(y - m.disc.X).max()
+    assert vals[-1, 0] > 1.5 * S.CYL_LINEAR * 12000 / 3e4 * 0.03     # softer than linear
+
+
+@pytest.mark.slow
+def test_slit_annular_plate_full(backend):
+    """The whole path to P_max in one run on 32 x 4 cubic: every level of Table 4a within 1%
+    (measured -0.93% at P_max), no failed step."""
+    res, err = _table_errors("slit", backend, dict(p=3, n_circ=32, n_rad=4), 1.0, S.SLIT_TABLE)
+    assert np.abs(err).max() < 0.01, err
+    assert res.failed_steps == 0
+
+
+@pytest.mark.slow
+def test_pinched_hemisphere_full(backend):
+    """The whole path to P_max in one run on the quarter, 16 x 16 cubic: every level of Table 5a
+    within 4% (docs/verification.md gives the measured errors)."""
+    res, err = _table_errors("hemisphere", backend, dict(p=3, n=16), 1.0, S.HEMI_TABLE)
+    assert np.abs(err).max() < 0.04, err
+
+
+@pytest.mark.slow
+def test_pinched_cylinder_full(backend):
+    """The whole path to P_max in one run on 16 x 16 cubic, through its snap-throughs: the run
+    lands on lf = 1, reports the limit points it passes (pairs: the negative-pivot count goes up
+    and down again), and every accepted point is in equilibrium (the corrector's test)."""
+    res, lfs, vals, m, _ = S.trace("cylinder", backend, lf_max=1.0, mesh=dict(p=3, n=16), max_steps=2000)
+    assert res.completed and lfs[-1] == 1.0, res.message
+    kinds = [e[1] for e in res.events]
+    assert kinds and set(kinds) <= {"limit point", "bifurcation"}
+    assert res.negative_pivots[-1] is not None
+    assert np.all(np.diff(vals[:, 0]) > -1e-6 * vals[:, 0].max())     # W_A grows along the path
