@@ -8,8 +8,8 @@ import numpy as np
 
 from gelkernels.model.materials import Section
 
-from .schema import (Clamp, Fix, FixNodes, FixPole, GelScenario, PoleConstraint, RigidDiaphragm, ShellScenario,
-                     SolventContact, Symmetry, load_scenario)
+from .schema import (Clamp, Fix, FixAll, FixNodes, FixPole, GelScenario, PoleConstraint, RigidDiaphragm,
+                     ShellScenario, SolventContact, Symmetry, load_scenario)
 from .surface import build_field, build_material, build_surface, initial_phi0, length_scale
 
 
@@ -67,9 +67,14 @@ def build_model(scenario, backend=None, device=None, threads=None):
             m.rigid_diaphragm(side, b.normal)
         elif isinstance(b, SolventContact):
             m.solvent_contact(side)
+        else:
+            _fix_selection(m, b)
     ld = scn.loads
     for f in ld.point_force:
-        m.add_point_force(f.node, f.force)
+        if f.node is not None:
+            m.add_point_force(f.node, f.force)
+        else:
+            m.add_point_force_at(f.at[0], f.at[1], f.force)
     for f in ld.edge_force:
         m.add_edge_force(f.side, f.force)
     for f in ld.edge_moment:
@@ -84,6 +89,12 @@ def build_model(scenario, backend=None, device=None, threads=None):
             m.add_pressure(pr.value, elements=None if pr.sides is None else side_elements(surf, pr.sides, pr.rows),
                            history=None if pr.history is None else (pr.history.times, pr.history.values))
     return m
+
+
+def _fix_selection(m, b):
+    """[[bc]] type = "fix_all" / "fix_boundary": every control point, or those on the four sides."""
+    nodes = np.arange(m.disc.n_nodes) if isinstance(b, FixAll) else m.boundary_nodes()
+    m.fix_nodes(nodes, b.components, b.value)
 
 
 def _fix_pole(m, side, b):

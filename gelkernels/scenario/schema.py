@@ -88,6 +88,8 @@ class CylindricalPanel(_GeometryBase):
     radius: float = Field(gt=0, description="radius [mm]")
     length: float = Field(gt=0, description="length along the axis [mm]")
     half_angle_deg: float = Field(gt=0, le=180, description="half opening angle [deg]")
+    centre_angle_deg: float = Field(default=0.0, ge=-360, le=360, description=(
+        "angle of the panel's middle from the vertical [deg] (0: symmetric about the apex)"))
 
 
 class NurbsPatch(_GeometryBase):
@@ -113,7 +115,91 @@ class Disk(_GeometryBase):
     radius: float = Field(gt=0, description="radius R [mm]")
 
 
-Geometry = Annotated[Union[Rectangle, ArchedStrip, CylindricalPanel, NurbsPatch, Disk], Field(discriminator="type")]
+# ---- benchmark geometries and rigid motions (issue 15, item 4; gelkernels/nurbs/geometry.py) ----
+_Pair = Annotated[list[float], Field(min_length=2, max_length=2)]
+
+
+class SphereZone(_GeometryBase):
+    """Zone of the sphere centred at the origin: longitude (from +x toward +y) and latitude (from
+    the equator toward +z) ranges in degrees; u = longitude, v = latitude; a latitude range
+    ending below 90 leaves a hole at the pole (nurbs.geometry.sphere_zone)."""
+
+    type: Literal["sphere_zone"]
+    radius: float = Field(gt=0, description="radius [mm]")
+    lon_deg: _Pair = Field(default=[0.0, 90.0], description="[lon0, lon1] [deg], 0 < lon1 - lon0 <= 360")
+    lat_deg: _Pair = Field(default=[0.0, 90.0], description="[lat0, lat1] [deg], -90 <= lat0 < lat1 <= 90")
+
+
+class SphereOctant(_GeometryBase):
+    """Sphere octant x, y, z >= 0 (nurbs.geometry.sphere_octant; pole row collapsed)."""
+
+    type: Literal["sphere_octant"]
+    radius: float = Field(gt=0, description="radius [mm]")
+
+
+class SphericalCap(_GeometryBase):
+    """Spherical cap around the +z pole, full circle in u (seam at u = 0 / 1, to be tied),
+    rim at v = 0, pole at v = 1 (nurbs.geometry.spherical_cap)."""
+
+    type: Literal["spherical_cap"]
+    radius: float = Field(gt=0, description="radius [mm]")
+    cap_angle_deg: float = Field(gt=0, le=180, description="polar half-angle [deg] (90: hemisphere)")
+
+
+class Hemisphere(_GeometryBase):
+    """Upper hemisphere: the spherical cap of 90 deg (nurbs.geometry.hemisphere)."""
+
+    type: Literal["hemisphere"]
+    radius: float = Field(gt=0, description="radius [mm]")
+
+
+class Annulus(_GeometryBase):
+    """Flat annulus or annular sector in the x-y plane: u circumferential from +x over angle_deg
+    (360: seam at u = 0 / 1, a slit unless tied), v radial (nurbs.geometry.annulus)."""
+
+    type: Literal["annulus"]
+    r_in: float = Field(ge=0, description="inner radius [mm], < r_out")
+    r_out: float = Field(gt=0, description="outer radius [mm]")
+    angle_deg: float = Field(default=360.0, gt=0, le=360, description="opening angle [deg]")
+
+
+class Translate(_Model):
+    """Move the surface by `offset`."""
+
+    kind: Literal["translate"]
+    offset: Vec3 = Field(description="translation [mm]")
+
+
+class Rotate(_Model):
+    """Rotate the surface by `angle_deg` (right-handed) about the line through `centre` along `axis`."""
+
+    kind: Literal["rotate"]
+    axis: Union[Axis, Vec3] = Field(description="'x', 'y', 'z' or a non-zero 3-vector")
+    angle_deg: float = Field(description="angle [deg]")
+    centre: Vec3 = Field(default=[0.0, 0.0, 0.0], description="a point of the axis [mm]")
+
+
+class Mirror(_Model):
+    """Reflect the surface in the plane through `point` with normal `normal` (turns the normal
+    over; follow with kind = 'reverse' to keep it)."""
+
+    kind: Literal["mirror"]
+    normal: Union[Axis, Vec3] = Field(description="'x', 'y', 'z' or a non-zero 3-vector")
+    point: Vec3 = Field(default=[0.0, 0.0, 0.0], description="a point of the plane [mm]")
+
+
+class Reverse(_Model):
+    """Reverse a parameter direction (sides u0/u1 or v0/v1 swap, the normal turns over)."""
+
+    kind: Literal["reverse"]
+    direction: Literal["u", "v"]
+
+
+TransformSpec = Annotated[Union[Translate, Rotate, Mirror, Reverse], Field(discriminator="kind")]
+
+
+Geometry = Annotated[Union[Rectangle, ArchedStrip, CylindricalPanel, NurbsPatch, Disk, SphereZone, SphereOctant,
+                           SphericalCap, Hemisphere, Annulus], Field(discriminator="type")]
 
 
 class Mesh(_Model):
@@ -351,18 +437,41 @@ class FixPole(_Model):
     no_spin: bool = Field(default=False, description="fix y of the first-ring node with the largest x")
 
 
-GelBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, SolventContact],
+# ---- selections without node lists (issue 15, item 4) ----
+class FixAll(_Model):
+    """Fix (or prescribe) components of every control point."""
+
+    type: Literal["fix_all"]
+    components: Components = "xyz"
+    value: Union[float, Annotated[list[float], Field(min_length=1, max_length=3)]] = Field(
+        default=0.0, description="prescribed displacement [mm]")
+
+
+class FixBoundary(_Model):
+    """Fix (or prescribe) components of every control point on the four sides of the patch."""
+
+    type: Literal["fix_boundary"]
+    components: Components = "xyz"
+    value: Union[float, Annotated[list[float], Field(min_length=1, max_length=3)]] = Field(
+        default=0.0, description="prescribed displacement [mm]")
+
+
+GelBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, SolventContact, FixAll, FixBoundary],
                   Field(discriminator="type")]
-ShellBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm], Field(discriminator="type")]
-DesignBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, PoleConstraint, FixPole],
-                     Field(discriminator="type")]
+ShellBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, FixAll, FixBoundary],
+                    Field(discriminator="type")]
+DesignBC = Annotated[Union[Fix, FixNodes, Clamp, Symmetry, RigidDiaphragm, PoleConstraint, FixPole, FixAll,
+                           FixBoundary], Field(discriminator="type")]
 
 
 # --------------------------------------------------------------------------- loads
 class PointForce(_Model):
-    """Dead force at a control point (F6)."""
+    """Dead force at a control point (`node`) or at any surface point (`at`, parameters (u, v):
+    consistent nodal forces, ShellModel.add_point_force_at) (F6); give one of the two."""
 
-    node: int = Field(ge=0, description="control point (flat index iu * nv + iv)")
+    node: Optional[int] = Field(default=None, ge=0, description="control point (flat index iu * nv + iv)")
+    at: Optional[Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=2, max_length=2)]] = Field(
+        default=None, description="surface point (u, v) in [0, 1]^2")
     force: Vec3 = Field(description="dead force [N]")
 
 
@@ -541,6 +650,8 @@ class _ScenarioBase(_Model):
         f"free text, at most {limits.MAX_DESCRIPTION} characters"))
     units: Literal["mm-N-s-mol-K"] = Field(description="the unit system of every number in the file (F1)")
     geometry: Geometry
+    transform: list[TransformSpec] = Field(default=[], description=(
+        "rigid motions applied to the geometry in file order ([[transform]]: translate, rotate, mirror, reverse)"))
     mesh: Mesh
     section: SectionSpec
     solver: SolverSettings = Field(default_factory=SolverSettings)
@@ -886,8 +997,8 @@ def _cross_checks(s):
     for k, b in enumerate(s.bc):
         if isinstance(b, (PoleConstraint, FixPole)) and not disk:
             errs.append((f"bc.{k}.type", f"{b.type!r} needs a collapsed centre (allowed: geometry.type = 'disk')"))
-        if isinstance(b, FixNodes) and disk:
-            errs.append((f"bc.{k}.type", "'fix_nodes' on a disk (its nodes are merged at the centre and the seam; "
+        if isinstance(b, (FixNodes, FixAll, FixBoundary)) and disk:
+            errs.append((f"bc.{k}.type", f"{b.type!r} on a disk (its nodes are merged at the centre and the seam; "
                                          "allowed: fix, clamp, symmetry, pole_constraint, fix_pole)"))
     if disk:
         for key in ("point_force", "edge_force", "edge_moment"):
@@ -899,8 +1010,10 @@ def _cross_checks(s):
         if h is not None and (len(h.times) != len(h.values) or any(b <= a for a, b in zip(h.times, h.times[1:]))):
             errs.append((f"loads.pressure.{k}.history", f"{len(h.times)} times and {len(h.values)} values (allowed: "
                                                         "strictly increasing times, one value each)"))
+    errs += _benchmark_problems(s)
     for k, b in enumerate(s.bc):
-        if isinstance(b, (Fix, FixNodes)) and isinstance(b.value, list) and len(b.value) != len(b.components):
+        if isinstance(b, (Fix, FixNodes, FixAll, FixBoundary)) and isinstance(b.value, list) \
+                and len(b.value) != len(b.components):
             errs.append((f"bc.{k}.value", f"{len(b.value)} values for components {b.components!r} (allowed: "
                                           f"a scalar or {len(b.components)} values)"))
     for k, m in enumerate(s.loads.edge_moment):
@@ -925,7 +1038,7 @@ def _cross_checks(s):
             if b.layer >= across:
                 errs.append((f"bc.{k}.layer", f"{b.layer} (allowed: 0..{across - 1} rows from side {b.side})"))
     for k, f in enumerate(s.loads.point_force):
-        if f.node >= n_cp:
+        if f.node is not None and f.node >= n_cp:
             errs.append((f"loads.point_force.{k}.node", f"node {f.node} does not exist (allowed: 0..{n_cp - 1})"))
     grid = surf.n_elements
     for k, pr in enumerate(s.loads.pressure if isinstance(s.loads, GelLoads) else []):
@@ -933,6 +1046,24 @@ def _cross_checks(s):
         if across and pr.rows > min(across):
             errs.append((f"loads.pressure.{k}.rows", f"{pr.rows} (allowed: 1..{min(across)} element rows)"))
     return errs + _field_problems(s, surf)
+
+
+def _benchmark_problems(s):
+    """Checks of the issue-15 additions: a point force at a node or at (u, v), not both; an
+    annulus with r_in < r_out; rotation axes and mirror normals non-zero."""
+    errs = []
+    for k, f in enumerate(s.loads.point_force):
+        if (f.node is None) == (f.at is None):
+            errs.append((f"loads.point_force.{k}", "give node (a control point) or at ([u, v] in [0, 1]^2), not both"))
+    g = s.geometry
+    if isinstance(g, Annulus) and not g.r_in < g.r_out:
+        errs.append(("geometry.r_in", f"{g.r_in!r} (allowed: 0 <= r_in < r_out = {g.r_out!r})"))
+    for k, t in enumerate(s.transform):
+        v = getattr(t, "axis", None) if isinstance(t, Rotate) else getattr(t, "normal", None)
+        if isinstance(v, list) and not any(v):
+            errs.append((f"transform.{k}.{'axis' if isinstance(t, Rotate) else 'normal'}",
+                         "allowed: 'x', 'y', 'z' or a non-zero 3-vector"))
+    return errs
 
 
 def _label_free(exc, label):

@@ -8,7 +8,8 @@ import numpy as np
 
 from gelkernels.model.gel import phi0_from_mu_i
 from gelkernels.model.materials import Gel, NeoHookean, SaintVenantKirchhoff
-from gelkernels.nurbs.geometry import arched_strip, cylindrical_panel, disk_collapsed_centre, rectangle
+from gelkernels.nurbs.geometry import (annulus, arched_strip, cylindrical_panel, disk_collapsed_centre, hemisphere,
+                                      rectangle, sphere_octant, sphere_zone, spherical_cap)
 from gelkernels.nurbs.surface import NurbsSurface
 
 
@@ -25,17 +26,21 @@ def initial_phi0(scn):
     return scn.gel.phi0 if scn.gel.mu_i is None else phi0_from_mu_i(build_material(scn), scn.gel.mu_i)
 
 
-def build_surface(scn):
-    """The scenario's NurbsSurface (initial configuration), refined to its mesh (F2)."""
+def _base_surface(scn):
+    """The scenario's geometry as built, refined to its mesh (F2), before its transforms."""
     g, m, lam = scn.geometry, scn.mesh, length_scale(scn)
     p, q = m.degree
     nx, ny = m.elements
+    s = _benchmark_surface(g, p, q, nx, ny, lam)
+    if s is not None:
+        return s
     if g.type == "rectangle":
         return rectangle(g.Lx * lam, g.Ly * lam, p=p, q=q, nx=nx, ny=ny, origin=[c * lam for c in g.origin])
     if g.type == "arched_strip":
         return arched_strip(g.span * lam, g.rise * lam, g.width * lam, p=p, q=q, n_u=nx, n_v=ny)
     if g.type == "cylindrical_panel":
-        return cylindrical_panel(g.radius * lam, g.length * lam, g.half_angle_deg, p=p, q=q, n_u=nx, n_v=ny)
+        return cylindrical_panel(g.radius * lam, g.length * lam, g.half_angle_deg, p=p, q=q, n_u=nx, n_v=ny,
+                                 centre_angle_deg=g.centre_angle_deg)
     if g.type == "disk":
         return disk_collapsed_centre(g.radius * lam, p=p, q=q, n_u=nx, n_v=ny)
     if g.type == "nurbs":
@@ -47,6 +52,39 @@ def build_surface(scn):
             s.elevate_degree("v", q - s.q)
         return s.refine(nx, ny)
     raise TypeError(f"unknown geometry {type(g).__name__}")
+
+
+def build_surface(scn):
+    """The scenario's NurbsSurface (initial configuration), refined to its mesh (F2) and moved
+    by its [[transform]] rigid motions in file order (lengths scaled like the geometry's)."""
+    s = _base_surface(scn)
+    lam = length_scale(scn)
+    for t in getattr(scn, "transform", []):
+        if t.kind == "translate":
+            s.translate([c * lam for c in t.offset])
+        elif t.kind == "rotate":
+            s.rotate(t.axis, t.angle_deg, [c * lam for c in t.centre])
+        elif t.kind == "mirror":
+            s.mirror(t.normal, [c * lam for c in t.point])
+        else:
+            s.reverse(t.direction)
+    return s
+
+
+def _benchmark_surface(g, p, q, nx, ny, lam):
+    """The issue-15 builders reachable from a scenario: sphere zone, octant, cap, hemisphere,
+    annulus (nurbs/geometry.py); None for the other types."""
+    if g.type == "sphere_zone":
+        return sphere_zone(g.radius * lam, g.lon_deg, g.lat_deg, p=p, q=q, n_u=nx, n_v=ny)
+    if g.type == "sphere_octant":
+        return sphere_octant(g.radius * lam, p=p, q=q, n_u=nx, n_v=ny)
+    if g.type == "spherical_cap":
+        return spherical_cap(g.radius * lam, g.cap_angle_deg, p=p, q=q, n_u=nx, n_v=ny)
+    if g.type == "hemisphere":
+        return hemisphere(g.radius * lam, p=p, q=q, n_u=nx, n_v=ny)
+    if g.type == "annulus":
+        return annulus(g.r_in * lam, g.r_out * lam, p=p, q=q, n_u=nx, n_v=ny, angle_deg=g.angle_deg)
+    return None
 
 
 def build_material(scn):
