@@ -70,9 +70,9 @@ def test_slit_annular_plate_full(backend):
 @pytest.mark.slow
 def test_pinched_hemisphere_full(backend):
     """The whole path to P_max in one run on the quarter, 16 x 16 cubic: every level of Table 5a
-    within 4% (docs/verification.md gives the measured errors)."""
+    within 3% (measured at most -1.6% for V_A and -2.3% for -U_B, at P_max)."""
     res, err = _table_errors("hemisphere", backend, dict(p=3, n=16), 1.0, S.HEMI_TABLE)
-    assert np.abs(err).max() < 0.04, err
+    assert np.abs(err).max() < 0.03, err
 
 
 @pytest.mark.slow
