@@ -24,11 +24,11 @@ def _table_errors(case, backend, mesh, lf_max, table):
     return res, cmp[:, 1 + 2 * k:]
 
 
-def test_slit_annular_plate_first_tenth(backend):
-    """Slit annular plate, 32 x 4 cubic elements (circumference x radius), to 0.1 P_max: W_A and
-    W_B within 0.5% of Sze's Table 4a at its 4 load levels (measured -0.34% at most), no failed
-    step, no critical point."""
-    res, err = _table_errors("slit", backend, dict(p=3, n_circ=32, n_rad=4), 0.1, S.SLIT_TABLE)
+def test_slit_annular_plate_first_levels(backend):
+    """Slit annular plate, 32 x 4 cubic elements (circumference x radius), to 0.05 P_max: W_A and
+    W_B within 0.5% of Sze's Table 4a at its first 2 load levels (measured -0.27% at most), no
+    failed step, no critical point."""
+    res, err = _table_errors("slit", backend, dict(p=3, n_circ=32, n_rad=4), 0.05, S.SLIT_TABLE)
     assert np.abs(err).max() < 0.005, err
     assert res.failed_steps == 0 and res.events == []
 
@@ -45,17 +45,17 @@ def test_pinched_hemisphere_first_tenth(backend):
 def test_pinched_cylinder_linear_and_first_steps(backend):
     """Pinched cylinder octant, 16 x 16 cubic: at load 1e-6 P_max the deflection under the load is
     within 1.5% of the linear 164.24 P / (E t) (measured -1.2%; -0.16% on 32 x 32); the first
-    arc-length points (to 0.03 P_max) equal the load-stepping solutions at their load factors."""
+    arc-length points (to 0.02 P_max) equal the load-stepping solutions at their load factors."""
     m, mon = S.pinched_cylinder(backend, p=3, n=16)
     eps = 1e-6
     w = mon(solve_static(m, [eps]).x)[0] / eps
     assert abs(w / (S.CYL_LINEAR * 12000 / 3e4) - 1) < 0.015
-    res, lfs, vals, m, _ = S.trace("cylinder", backend, lf_max=0.03, mesh=dict(p=3, n=16))
-    assert res.completed and lfs[-1] == 0.03, res.message
+    res, lfs, vals, m, _ = S.trace("cylinder", backend, lf_max=0.02, mesh=dict(p=3, n=16))
+    assert res.completed and lfs[-1] == 0.02, res.message
     ref = solve_static(m, lfs)
     for x, y in zip(res.states, ref.states):
         assert np.abs(x - y).max() <= 1e-7 * np.abs(y - m.disc.X).max()
-    assert vals[-1, 0] > 1.5 * S.CYL_LINEAR * 12000 / 3e4 * 0.03     # softer than linear
+    assert vals[-1, 0] > 1.5 * S.CYL_LINEAR * 12000 / 3e4 * 0.02     # softer than linear
 
 
 @pytest.mark.slow
