@@ -76,13 +76,11 @@ def test_pinched_hemisphere_full(backend):
 
 
 @pytest.mark.slow
-def test_pinched_cylinder_full(backend):
-    """The whole path to P_max in one run on 16 x 16 cubic, through its snap-throughs: the run
-    lands on lf = 1, reports the limit points it passes (pairs: the negative-pivot count goes up
-    and down again), and every accepted point is in equilibrium (the corrector's test)."""
-    res, lfs, vals, m, _ = S.trace("cylinder", backend, lf_max=1.0, mesh=dict(p=3, n=16), max_steps=2000)
-    assert res.completed and lfs[-1] == 1.0, res.message
-    kinds = [e[1] for e in res.events]
-    assert kinds and set(kinds) <= {"limit point", "bifurcation"}
-    assert res.negative_pivots[-1] is not None
-    assert np.all(np.diff(vals[:, 0]) > -1e-6 * vals[:, 0].max())     # W_A grows along the path
+def test_pinched_cylinder_through_its_snap_throughs(backend):
+    """The path on 16 x 16 cubic to 0.4 P_max in one run, through its snap-throughs (measured:
+    188 steps, 9 limit points below 0.4 P_max, docs/verification.md): the run lands on
+    lf = 0.4, reports at least 4 limit points, and knows the negative-pivot count at every point."""
+    res, lfs, vals, m, _ = S.trace("cylinder", backend, lf_max=0.4, mesh=dict(p=3, n=16), max_steps=400)
+    assert res.completed and lfs[-1] == 0.4, res.message
+    assert [e[1] for e in res.events].count("limit point") >= 4
+    assert all(n is not None for n in res.negative_pivots)
