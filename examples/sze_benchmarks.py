@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from gelkernels.model.materials import SaintVenantKirchhoff, Section  # noqa: E402
 from gelkernels.model.shell import ShellModel  # noqa: E402
-from gelkernels.nurbs.element_data import corner_index  # noqa: E402
+from gelkernels.nurbs.element_data import corner_index, side_dofs  # noqa: E402
 from gelkernels.nurbs.geometry import annulus, cylindrical_panel, sphere_zone  # noqa: E402
 from solvers.continuation import ContinuationOptions, solve_arclength  # noqa: E402
 
@@ -75,7 +75,7 @@ def pinched_hemisphere(backend=None, p=3, n=16):
     m = ShellModel(s, SaintVenantKirchhoff(6.825e7, 0.3), Section(0.04, 3), backend=backend)
     m.symmetry("u0", "y")
     m.symmetry("u1", "x")
-    hole = m._side("v1")
+    hole = side_dofs(s, "v1")
     m.fix_nodes([hole[len(hole) // 2]], "z")
     A, B = corner_index(s, "u1v0"), corner_index(s, "u0v0")
     m.add_point_force(A, (0.0, 200.0, 0.0))
