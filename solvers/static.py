@@ -9,8 +9,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .linear import make_linear_solver
-from .newton import NewtonFailure, NewtonOptions, newton_solve
+from .linear import LinearSolverError, make_linear_solver
+from .newton import NewtonFailure, NewtonLog, NewtonOptions, newton_solve
 
 
 @dataclass
@@ -86,7 +86,7 @@ def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None
         cuts = 0
         targets.pop(0)
         x, lf_done = trial, lf
-        R, _ = model.residual(x, lf, False)
+        R = log.residual
         res.load_factors.append(lf)
         res.states.append(x.copy())
         res.reactions.append(model.reactions(R))
@@ -96,5 +96,42 @@ def solve_static(model, load_factors=(1.0,), linear_solver="direct", newton=None
         if log_fn:
             log_fn(f"lf = {lf:.4g}: converged in {log.iterations} iterations, residuals "
                    + " ".join(f"{v:.1e}" for v in log.residuals))
+    res.completed = True
+    return res
+
+
+def solve_linear(model, load_factor=1.0, linear_solver="direct", raise_on_failure=True):
+    """Linear analysis (F6 linearised at the initial state): one solve of the tangent at the
+    reference, K(X) u = -(R(X) + K(X) u_p) on the free dofs, u_p the prescribed displacements
+    at `load_factor` (no load-factor scaling of a nonlinear solve).  The reactions are those
+    of the linearised residual R(X) + K(X) u.  Returns a StaticResult with one state; when the
+    tangent is singular raises NewtonFailure (the empty result attached as `.result`), or
+    returns that result with its message if raise_on_failure is False."""
+    linear = make_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
+    res = StaticResult(info={**model.info(), "linear_solver": linear.name, "analysis": "linear"})
+    x0, _ = model.initial_state()
+    red = model.reduced
+    R0, K0 = model.residual(x0, load_factor, True)
+    up = (model.apply_prescribed(x0.copy(), load_factor) - x0).reshape(-1)
+    log = NewtonLog()
+    try:
+        du = linear.solve(red.matrix(K0), -red.vector(R0 + red.full_product(K0, up)),
+                          near_nullspace=model.near_nullspace(x0) if linear.needs_near_nullspace else None)
+    except LinearSolverError as exc:
+        res.message = log.message = f"linear analysis: {exc}"
+        if not raise_on_failure:
+            return res
+        err = NewtonFailure(log.message, log)
+        err.result = res
+        raise err from exc
+    u = up + red.expand(du)
+    R = R0 + red.full_product(K0, u)
+    log.residuals.append(float(np.linalg.norm(red.vector(R))))
+    log.increments.append(float(np.abs(du).max(initial=0.0)))
+    log.converged, log.residual = True, R
+    res.load_factors.append(float(load_factor))
+    res.states.append(x0 + u.reshape(x0.shape))
+    res.reactions.append(model.reactions(R))
+    res.logs.append(log)
     res.completed = True
     return res

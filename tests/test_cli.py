@@ -197,7 +197,7 @@ def test_shipped_disk_scenarios_run_as_the_examples(case, backend, tmp_path):
               else seed_9_5_composite.build(backend, None, n_u=2, n_v=(1, 1, 1)))
     scn = with_overrides(scn, {"time.output_times": [300.0 * k for k in range(1, 13)]})
     got = run(scn, backend=backend, results=tmp_path / "r.h5", quiet=True)
-    assert got.completed and got.figures == [str(tmp_path / f"{case}_force_displacement.png")]
+    assert got.completed and got.figures == [str(tmp_path / "r.force_displacement.png")]
     out, res = run_disk(m, scn, "t", [], str(tmp_path), figures=False)
     n = m.n_cp
     with Results(got.results) as r:

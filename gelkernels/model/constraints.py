@@ -105,6 +105,7 @@ class ReducedSystem:
             self.gather = order
         self.free_full = np.nonzero(red >= 0)[0]
         self.free_red = red[self.free_full]
+        self._rows, self._cols = rows, cols
 
     def matrix(self, full_data):
         """Reduced CSR tangent from the full CSR data."""
@@ -113,6 +114,11 @@ class ReducedSystem:
         else:
             data = np.bincount(self.target, weights=full_data[self.src], minlength=self.nnz)
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+    def full_product(self, full_data, v):
+        """K v over the full (unconstrained) pattern, for the full CSR data of K and a full
+        vector v (the linearised residual of solvers.static.solve_linear)."""
+        return np.bincount(self._rows, weights=full_data * v[self._cols], minlength=self.red.shape[0])
 
     def vector(self, full):
         """Reduced residual: sum of the full entries onto their reduced dof."""

@@ -255,8 +255,16 @@ def _close_writer(writer, finished):
 
 
 def _run_static(scn, model, linear, on_step):
-    """Load steps (solve_static) or, with [continuation], arc-length steps to lf_max (F6); each
-    converged step goes to on_step(res) as it is found."""
+    """Load steps (solve_static), with [continuation] arc-length steps to lf_max, or with
+    analysis = "linear" one solve of the tangent at the reference at the last load factor (F6);
+    each converged step goes to on_step(res) as it is found."""
+    if scn.analysis == "linear":
+        from solvers.static import solve_linear
+
+        res = solve_linear(model, scn.load_steps.load_factors[-1], linear, raise_on_failure=False)
+        if res.completed:
+            on_step(res)
+        return res
     if scn.continuation is None:
         from solvers.static import solve_static
 

@@ -899,6 +899,9 @@ class ShellScenario(_ScenarioBase):
     load_steps: LoadSteps = Field(default_factory=LoadSteps)
     continuation: Optional[Continuation] = Field(default=None, description=(
         "arc-length continuation to lf_max instead of the load steps (through limit points)"))
+    analysis: Literal["nonlinear", "linear"] = Field(default="nonlinear", description=(
+        "nonlinear: the load steps or the continuation; linear: one solve of the tangent at the initial state "
+        "at the last load factor (solvers.static.solve_linear)"))
 
 
 # --------------------------------------------------------------------------- design runs
@@ -1286,6 +1289,8 @@ def _cross_checks(s):
         lfs = s.load_steps.load_factors
         if any(b <= a for a, b in zip(lfs, lfs[1:])):
             errs.append(("load_steps.load_factors", "allowed: strictly increasing load factors > 0"))
+        if s.analysis == "linear" and s.continuation is not None:
+            errs.append(("analysis", "'linear' with a [continuation] table (allowed: one of them)"))
     if isinstance(s, DesignScenario):
         for key in ("newton_rtol", "newton_max_iter"):
             if getattr(s.solver, key) is not None:
