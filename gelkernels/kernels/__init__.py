@@ -1,15 +1,16 @@
 """Backend-neutral physics kernels and the kernel sets built from them per backend and point law
 (docs/architecture.md, "Kernels: one source, two backends").
 
-`kernel_set(backend, law)` translates the neutral modules below for the backend's dialect
-(gelkernels/kernels/lang.py), binds the point law, and returns a `KernelSet` whose `launch`
+`kernel_set(backend, law, layers)` translates the neutral modules below for the backend's dialect
+(gelkernels/kernels/lang.py), binds the point law and the number of layers through the thickness
+(FORMULATION F4.1: static loops and packed types sized from it), and returns a `KernelSet` whose `launch`
 takes the kernel's arguments by name and derives the launch grid from them.
 """
 from .lang import build_namespace
 
 #: neutral source modules, in dependency order: those of a law's kernel set, and of the
 #: law-free set (surface loads only)
-MODULES = ("layout", "point_laws", "thickness", "element", "local_solve", "shell", "gel", "loads", "sensitivity")
+MODULES = ("layout", "point_laws", "thickness", "element", "local_solve", "gel", "shell", "loads", "sensitivity")
 LOAD_MODULES = ("layout", "element", "loads")
 
 #: law name -> (point law, its domain function) in point_laws.py
@@ -23,14 +24,19 @@ LAWS = {
     "gel_mooney_rivlin": ("gel_mooney_rivlin_law", "no_limit"),
 }
 
+#: most layers a kernel set is built for (each layer unrolls the thickness integral once more)
+MAX_LAYERS = 8
+
 _SETS = {}
 
 
 class KernelSet:
-    """The kernels of one (backend, law): `launch(name, **arrays)` runs kernel `name`."""
+    """The kernels of one (backend, law, layers): `launch(name, **arrays)` runs kernel `name`."""
 
-    def __init__(self, backend, law):
-        self.backend, self.law = backend, law
+    def __init__(self, backend, law, layers=1):
+        if not (isinstance(layers, int) and 1 <= layers <= MAX_LAYERS):
+            raise ValueError(f"layers: {layers!r} is not an integer in 1..{MAX_LAYERS}")
+        self.backend, self.law, self.layers = backend, law, layers
         if law is None:
             self._ns, self._grids = build_namespace(LOAD_MODULES, backend.dialect, {}, tag="loads")
             return
@@ -38,7 +44,7 @@ class KernelSet:
             raise ValueError(f"law: {law!r} is not one of {tuple(LAWS)}")
         point_law, domain = LAWS[law]
         self._ns, self._grids = build_namespace(MODULES, backend.dialect, {"law": point_law, "law_domain": domain},
-                                                tag=law)
+                                                tag=law if layers == 1 else f"{law}_L{layers}", layers=layers)
 
     def arguments(self, name):
         """The argument names of kernel `name`, in order."""
@@ -55,10 +61,10 @@ class KernelSet:
         self.backend.launch(self._ns[name], dims, [args[n] for n in names])
 
 
-def kernel_set(backend, law=None):
-    """The (cached) KernelSet of a backend object and a law name (None: the law-free set of
-    the surface-load kernel)."""
-    key = (backend.name, backend.device, law)
+def kernel_set(backend, law=None, layers=1):
+    """The (cached) KernelSet of a backend object, a law name (None: the law-free set of the
+    surface-load kernel) and a number of layers through the thickness (F4.1)."""
+    key = (backend.name, backend.device, law, layers)
     if key not in _SETS:
-        _SETS[key] = KernelSet(backend, law)
+        _SETS[key] = KernelSet(backend, law, layers)
     return _SETS[key]

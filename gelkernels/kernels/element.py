@@ -9,8 +9,8 @@ b22, b12); their first variations for control point A form the 6x3 matrix D_A
 d2 q_p/du_A du_B (`pair_tangent`, docs/kernels.md).  Contributions go by atomic add straight into
 the fixed CSR pattern (row pointer per dof, neighbour slot per element node pair).
 """
-from .lang import (cross, dot, f64, framemat, func, length, mat33, mat43, mat53, mat63, mat87, nd2, nd3, nd4, ni1,
-                   ni2, ni3, outer, prmvec, transpose, vec3, vec4, vec6)
+from .lang import (NL, cross, dot, f64, framemat, func, layprm, length, mat33, mat43, mat53, mat63, nd2, nd3, nd4,
+                   ni1, ni2, ni3, outer, qmat, transpose, vec3, vec4, vec6)
 from .layout import GRAD, HESS, NPRM, PF_A, PF_AH, PF_B, PF_BH, PF_N, PF_S, Q_B
 
 
@@ -107,11 +107,12 @@ def pf_vec(pf: framemat, r: int) -> vec3:
 
 
 @func
-def point_material(prm: nd3, e: int, g: int) -> prmvec:
-    """The material parameters of quadrature point (e, g)."""
-    p = prmvec()
-    for k in range(NPRM):
-        p[k] = prm[e, g, k]
+def point_material(prm: nd3, e: int, g: int) -> layprm:
+    """The material parameters of quadrature point (e, g): one row per layer (prm[e, g, l * NPRM + k])."""
+    p = layprm()
+    for l in range(NL):
+        for k in range(NPRM):
+            p[l, k] = prm[e, g, l * NPRM + k]
     return p
 
 
@@ -146,7 +147,7 @@ def dof_slot(rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, i: int, 
 
 
 @func
-def bending_resultant(pf: framemat, P: mat87) -> vec4:
+def bending_resultant(pf: framemat, P: qmat) -> vec4:
     """H = sum_p (dPsi/db_p) x_,p split into its tangential part H_t (xyz) and H . n (w)."""
     n = pf_vec(pf, PF_N)
     H = P[GRAD, Q_B] * pf_vec(pf, 2) + P[GRAD, Q_B + 1] * pf_vec(pf, 3) + P[GRAD, Q_B + 2] * pf_vec(pf, 4)
@@ -156,7 +157,7 @@ def bending_resultant(pf: framemat, P: mat87) -> vec4:
 
 
 @func
-def node_frame(pf: framemat, Hr: vec4, P: mat87, dR: nd4, ddR: nd4, e: int, g: int, a: int) -> mat43:
+def node_frame(pf: framemat, Hr: vec4, P: qmat, dR: nd4, ddR: nd4, e: int, g: int, a: int) -> mat43:
     """Per-node pieces of the second variation: rows v_A = N_A,2 a_1 - N_A,1 a_2, n x v_A,
     H_t x v_A / j, and (M_A = sum_p Psi_b_p N_A,p, N_A,1, N_A,2)."""
     N1 = dR[e, g, a, 0]
@@ -177,7 +178,7 @@ def frame_row(F: mat43, r: int) -> vec3:
 
 
 @func
-def pair_tangent(SA: mat63, DB: mat63, FA: mat43, FB: mat43, P: mat87, pf: framemat, Hr: vec4) -> mat33:
+def pair_tangent(SA: mat63, DB: mat63, FA: mat43, FB: mat43, P: qmat, pf: framemat, Hr: vec4) -> mat33:
     """Mechanical tangent block (A, B): D_A^T Psi_qq D_B (SA = Psi_qq D_A) plus the second
     variations of a and b weighted by Psi_q (docs/kernels.md)."""
     n = pf_vec(pf, PF_N)
@@ -203,7 +204,7 @@ def pair_tangent(SA: mat63, DB: mat63, FA: mat43, FB: mat43, P: mat87, pf: frame
 
 
 @func
-def hessian_times(P: mat87, DA: mat63) -> mat63:
+def hessian_times(P: qmat, DA: mat63) -> mat63:
     """Psi_qq D_A (rows HESS..HESS+5, columns 0..5 of the packed derivatives)."""
     SA = mat63()
     for p in range(6):
@@ -214,6 +215,6 @@ def hessian_times(P: mat87, DA: mat63) -> mat63:
 
 
 @func
-def strain_gradient(P: mat87) -> vec6:
+def strain_gradient(P: qmat) -> vec6:
     """dPsi/dq for the six strain variables (row GRAD, columns 0..5)."""
     return vec6(P[GRAD, 0], P[GRAD, 1], P[GRAD, 2], P[GRAD, 3], P[GRAD, 4], P[GRAD, 5])

@@ -1,38 +1,40 @@
-"""Coupled gel shell element (FORMULATION F5-F7): unknowns (x, y, z, mu) per control point;
+"""Coupled gel shell element (FORMULATION F5-F7, F5.1): unknowns (x, y, z, mu) per control point;
 backend-neutral kernel source (gelkernels/kernels/lang.py).
 
-One thread per (element, quadrature point): the local solve gives phi(q, mu); the mechanical
-part is the shell element with the condensed Hessian Psi_qq - Psi_qphi Psi_phiq / omega_phiphi;
-the chemical part is the backward-Euler balance multiplied by dt, (C(phi) - C(phi_n)) plus
-dt times the diffusion with the mobility M^ab = D (1 - phi) T_d a^ab / (Omega R theta phi) on
-the dry mid-surface.  Both coupling blocks follow from dphi/dmu = C'/omega_phiphi and
-dphi/dq = -Psi_phiq/omega_phiphi.  Material parameters are per quadrature point.
+One thread per (element, quadrature point): the local solve gives the layers' phi(q, mu); the
+mechanical part is the shell element with the condensed Hessian
+Psi_qq - Psi_qphi H^-1 Psi_phiq, H = Psi_phiphi - mu diag(C_l'') (L x L, LDL^T; one layer:
+Psi_qq - Psi_qphi Psi_phiq / omega_phiphi); the chemical part is the backward-Euler balance
+multiplied by dt, (C(phi) - C(phi_n)) plus dt times the diffusion with the mobility
+M^ab = sum_l D_l t_l (1 - phi_l) a^ab / (Omega_l R theta phi_l) on the dry mid-surface
+(C = sum_l C_l).  Both coupling blocks follow from dphi/dmu = H^-1 C' and
+dphi/dq = -H^-1 Psi_phiq.  Material parameters are per quadrature point and layer; the phi
+arrays hold the layers of point (e, g) at columns g * NL + l.
 """
-from .lang import (atomic_add, f64, func, grid, kernel, mat25, mat87, prmvec, nd1, nd2, nd3, nd4, ni1, ni2, ni3,
-                   transpose, vec3, vec6)
-from .local_solve import integrate_frame, solve_phi_frame
+from .lang import (NL, atomic_add, f64, func, grid, kernel, lay3, lay6, laymat, layprm, layvec, mat25, nd1, nd2, nd3, nd4,
+                   ni1, ni2, ni3, prmvec, qmat, transpose, vec3, vec6)
+from .local_solve import integrate_frame, ldl, ldl_forward, ldl_solve, solve_phi_frame
 from .layout import GRAD, HESS, PF_A, PF_S, PRM_DIFF, PRM_OMEGA, PRM_RT, PRM_TD, Q_PHI
 from .element import (bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
                       pf_vec, point_frame, point_material, strain_gradient)
+from .thickness import layer_params
 
 BLK = 4
 
 
 @func
-def mobility_flux(aq: vec3, phi: f64, gmu: vec3, mob: f64) -> mat25:
-    """Reference flux f = m(phi) a^-1 grad mu (2-vector, columns 0) and its derivatives:
-    columns 1..3 d f/d(a11, a22, a12), column 4 d f/d phi; m = mob (1 - phi)/phi."""
+def mobility_flux(aq: vec3, m: f64, gmu: vec3) -> mat25:
+    """Reference flux f = m a^-1 grad mu (2-vector, column 0) for the mobility factor m and its
+    derivatives: columns 1..3 d f/d(a11, a22, a12), column 4 a^-1 grad mu (d f/d m)."""
     det = aq[0] * aq[1] - aq[2] * aq[2]
-    m = mob * (1.0 - phi) / phi
-    dm = -mob / (phi * phi)
     i11 = aq[1] / det
     i22 = aq[0] / det
     i12 = -aq[2] / det
     out = mat25()
     out[0, 0] = m * (i11 * gmu[0] + i12 * gmu[1])
     out[1, 0] = m * (i12 * gmu[0] + i22 * gmu[1])
-    out[0, 4] = dm * (i11 * gmu[0] + i12 * gmu[1])
-    out[1, 4] = dm * (i12 * gmu[0] + i22 * gmu[1])
+    out[0, 4] = i11 * gmu[0] + i12 * gmu[1]
+    out[1, 4] = i12 * gmu[0] + i22 * gmu[1]
     ddet = vec3(aq[1], aq[0], -2.0 * aq[2])
     # d(adjugate)/da_k: a11 -> [[0,0],[0,1]], a22 -> [[1,0],[0,0]], a12 -> [[0,-1],[-1,0]]
     adj11 = vec3(0.0, 1.0, 0.0)
@@ -54,6 +56,75 @@ def mobility_factor(mp: prmvec, dt: f64) -> f64:
 
 
 @func
+def layer_mobility(mp: layprm, phi: layvec, dt: f64) -> lay3:
+    """Per layer l (F7, F5.1): (mob_l, m_l, dm_l/dphi_l) with mob_l = mobility_factor of its
+    row and m_l = mob_l (1 - phi_l)/phi_l its share of the mobility factor."""
+    out = lay3()
+    for l in range(NL):
+        mob = mobility_factor(layer_params(mp, l), dt)
+        out[l, 0] = mob
+        out[l, 1] = mob * (1.0 - phi[l]) / phi[l]
+        out[l, 2] = -mob / (phi[l] * phi[l])
+    return out
+
+
+@func
+def history_phi(arr: nd2, e: int, g: int) -> layvec:
+    """The layers' phi of quadrature point (e, g) from a phi array (E, G * NL)."""
+    out = layvec()
+    for l in range(NL):
+        out[l] = arr[e, g * NL + l]
+    return out
+
+
+@func
+def phi_hessian(P: qmat, mu: f64, c2: layvec) -> laymat:
+    """H = Psi_phiphi - mu diag(C_l''), the local solve's Jacobian (F5.1)."""
+    H = laymat()
+    for m in range(NL):
+        for n in range(NL):
+            H[m, n] = P[HESS + Q_PHI + m, Q_PHI + n]
+        H[m, m] = P[HESS + Q_PHI + m, Q_PHI + m] - mu * c2[m]
+    return H
+
+
+@func
+def phi_by_strain(P: qmat, F: laymat) -> lay6:
+    """dphi/dq = -H^-1 Psi_phiq (rows: layers; F the LDL^T factors of H, F5.1)."""
+    out = lay6()
+    for p in range(6):
+        col = layvec()
+        for m in range(NL):
+            col[m] = P[HESS + p, Q_PHI + m]
+        x = ldl_solve(F, col)
+        for m in range(NL):
+            out[m, p] = -x[m]
+    return out
+
+
+@func
+def condensed(P: qmat, F: laymat) -> qmat:
+    """P with Psi_qq replaced by Psi_qq - Psi_qphi H^-1 Psi_phiq = Psi_qq - sum_m v_m v_m^T / D_m,
+    v = L^-1 Psi_phiq (F the LDL^T factors of H; one layer: Psi_qphi Psi_phiq / omega_phiphi)."""
+    V = lay6()
+    for p in range(6):
+        col = layvec()
+        for m in range(NL):
+            col[m] = P[HESS + p, Q_PHI + m]
+        v = ldl_forward(F, col)
+        for m in range(NL):
+            V[m, p] = v[m]
+    Pc = P
+    for p in range(6):
+        for r in range(6):
+            acc = P[HESS + p, r]
+            for m in range(NL):
+                acc -= V[m, p] * V[m, r] / F[m, m]
+            Pc[HESS + p, r] = acc
+    return Pc
+
+
+@func
 def point_mu(mu: nd1, conn: ni2, Rb: nd3, dR: nd4, e: int, g: int) -> vec3:
     """The chemical potential at quadrature point (e, g) and its parametric gradient (mu, mu_,1, mu_,2)."""
     out = vec3(0.0, 0.0, 0.0)
@@ -66,10 +137,24 @@ def point_mu(mu: nd1, conn: ni2, Rb: nd3, dR: nd4, e: int, g: int) -> vec3:
 
 
 @func
-def phi_column(P: mat87) -> vec6:
-    """Psi_qphi for the six strain variables (column Q_PHI of the Hessian rows)."""
-    return vec6(P[HESS, Q_PHI], P[HESS + 1, Q_PHI], P[HESS + 2, Q_PHI], P[HESS + 3, Q_PHI], P[HESS + 4, Q_PHI],
-                P[HESS + 5, Q_PHI])
+def phi_column(P: qmat, m: int) -> vec6:
+    """Psi_qphi_m for the six strain variables (column Q_PHI + m of the Hessian rows)."""
+    return vec6(P[HESS, Q_PHI + m], P[HESS + 1, Q_PHI + m], P[HESS + 2, Q_PHI + m], P[HESS + 3, Q_PHI + m],
+                P[HESS + 4, Q_PHI + m], P[HESS + 5, Q_PHI + m])
+
+
+@func
+def layer_storage(mp: layprm, phi: layvec, phin: layvec) -> lay3:
+    """Per layer l (F3, F5.1): (C_l'(phi_l), C_l''(phi_l), C_l(phi_l) - C_l(phi_n,l)),
+    C_l = t_l (1/phi_l - 1)/Omega_l."""
+    out = lay3()
+    for l in range(NL):
+        Td = mp[l, PRM_TD]
+        Omega = mp[l, PRM_OMEGA]
+        out[l, 0] = -Td / (Omega * phi[l] * phi[l])
+        out[l, 1] = 2.0 * Td / (Omega * phi[l] * phi[l] * phi[l])
+        out[l, 2] = Td * (1.0 / phi[l] - 1.0) / Omega - Td * (1.0 / phin[l] - 1.0) / Omega
+    return out
 
 
 @kernel
@@ -77,41 +162,43 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
                  phi_n: nd2, phi_it: nd2, status: nd2, prm: nd3, sq: nd2, lam0: f64,
                  dt: f64, want_K: int, rowptr: ni1, kpos: ni3, R: nd1, K: nd1,
                   elems: ni1):
-    """Residual and (want_K != 0) tangent of the coupled (x, mu) gel shell (F5-F7), added into R, K;
-    phi_it (warm start in, solution out) and status (1 solved, 0 no admissible root) per point."""
+    """Residual and (want_K != 0) tangent of the coupled (x, mu) gel shell (F5-F7, F5.1), added into
+    R, K; phi_it (warm start in, solution out; E x G * NL) and status (1 solved, 0 no admissible
+    root) per point."""
     for t in grid(elems.shape[0]):
         e = elems[t]
         for g in range(wq.shape[1]):
             pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
             w = pf[PF_S, 1]
             mp = point_material(prm, e, g)
-            Td = mp[PRM_TD]
-            Omega = mp[PRM_OMEGA]
-            mob = mobility_factor(mp, dt)
             mu3 = point_mu(mu, conn, Rb, dR, e, g)
             mu_h = mu3[0]
             gmu = vec3(mu3[1], mu3[2], 0.0)
-            sol = solve_phi_frame(pf, mu_h, phi_it[e, g], mp, sq)
-            phi = sol[0]
-            phi_it[e, g] = phi
-            status[e, g] = sol[2]
+            sol = solve_phi_frame(pf, mu_h, history_phi(phi_it, e, g), mp, sq)
+            phi = layvec()
+            for l in range(NL):
+                phi[l] = sol[l]
+                phi_it[e, g * NL + l] = sol[l]
+            status[e, g] = sol[NL + 1]
             P = integrate_frame(pf, phi, mp, sq)
-            c1 = -Td / (Omega * phi * phi)
-            c2 = 2.0 * Td / (Omega * phi * phi * phi)
-            wpp = P[HESS + Q_PHI, Q_PHI] - mu_h * c2
-            dphi_dmu = c1 / wpp
-            # condensed Hessian (F5) in place of Psi_qq
-            Pc = P
-            for p in range(6):
-                for r in range(6):
-                    Pc[HESS + p, r] = P[HESS + p, r] - P[HESS + p, Q_PHI] * P[HESS + r, Q_PHI] / wpp
-            dphi_dq = vec6(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            for p in range(6):
-                dphi_dq[p] = -P[HESS + p, Q_PHI] / wpp
-            storage = Td * (1.0 / phi - 1.0) / Omega - Td * (1.0 / phi_n[e, g] - 1.0) / Omega
+            cs = layer_storage(mp, phi, history_phi(phi_n, e, g))
+            c1 = layvec()
+            c2 = layvec()
+            storage = 0.0
+            for l in range(NL):
+                c1[l] = cs[l, 0]
+                c2[l] = cs[l, 1]
+                storage += cs[l, 2]
+            F = ldl(phi_hessian(P, mu_h, c2))
+            dphi_dmu = ldl_solve(F, c1)
+            Pc = condensed(P, F)                           # condensed Hessian (F5, F5.1) in place of Psi_qq
+            dphi_dq = phi_by_strain(P, F)
+            mobs = layer_mobility(mp, phi, dt)
+            m_pt = 0.0                                     # mobility factor and a^-1 (F7)
+            for l in range(NL):
+                m_pt += mobs[l, 1]
             aq = pf_vec(pf, PF_A)
-            fl = mobility_flux(aq, phi, gmu, mob)
-            m_pt = mob * (1.0 - phi) / phi                  # mobility factor and a^-1 (F7)
+            fl = mobility_flux(aq, m_pt, gmu)
             ainv = vec3(aq[1], aq[0], -aq[2]) / (aq[0] * aq[1] - aq[2] * aq[2])
             Hr = bending_resultant(pf, P)
             for a in range(conn.shape[1]):
@@ -126,10 +213,17 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
                 if want_K != 0:
                     SA = hessian_times(Pc, DA)
                     FA = node_frame(pf, Hr, P, dR, ddR, e, g, a)
-                    # d(residual_x,A)/d phi = D_A^T Psi_qphi
-                    qphiA = transpose(DA) @ phi_column(P)
-                    # d(residual_mu,A)/d phi (storage and mobility) and d/d(a11, a22, a12)
-                    rphi = Na * c1 + ga[0] * fl[0, 4] + ga[1] * fl[1, 4]
+                    # d(residual_x,A)/d phi_l = D_A^T Psi_qphi_l (rows l)
+                    qphiA = lay3()
+                    # d(residual_mu,A)/d phi_l (storage and mobility) and d/d(a11, a22, a12)
+                    rphi = layvec()
+                    for l in range(NL):
+                        ql = transpose(DA) @ phi_column(P, l)
+                        for i in range(3):
+                            qphiA[l, i] = ql[i]
+                        f0 = mobs[l, 2] * fl[0, 4]
+                        f1 = mobs[l, 2] * fl[1, 4]
+                        rphi[l] = Na * c1[l] + ga[0] * f0 + ga[1] * f1
                     ra_q = vec3(0.0, 0.0, 0.0)
                     for k in range(3):
                         ra_q[k] = ga[0] * fl[0, 1 + k] + ga[1] * fl[1, 1 + k]
@@ -138,13 +232,18 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
                         FB = node_frame(pf, Hr, P, dR, ddR, e, g, b)
                         Kab = pair_tangent(SA, DB, FA, FB, P, pf, Hr)
                         Nb = Rb[e, g, b]
-                        dphi_dxB = transpose(DB) @ dphi_dq          # d phi / d x_B (3)
-                        xmu = qphiA * dphi_dmu * Nb                   # K_x mu
-                        mux = rphi * dphi_dxB                         # K_mu x
+                        xmu = vec3(0.0, 0.0, 0.0)                     # K_x mu
+                        mux = vec3(0.0, 0.0, 0.0)                     # K_mu x
+                        mumu = 0.0
+                        for l in range(NL):
+                            dphi_dxB = transpose(DB) @ vec6(dphi_dq[l, 0], dphi_dq[l, 1], dphi_dq[l, 2],
+                                                            dphi_dq[l, 3], dphi_dq[l, 4], dphi_dq[l, 5])
+                            xmu += vec3(qphiA[l, 0], qphiA[l, 1], qphiA[l, 2]) * dphi_dmu[l] * Nb
+                            mux += rphi[l] * dphi_dxB
+                            mumu += rphi[l] * dphi_dmu[l] * Nb
                         for j in range(3):
                             for k in range(3):
                                 mux[j] += ra_q[k] * DB[k, j]
-                        mumu = rphi * dphi_dmu * Nb
                         gb0 = dR[e, g, b, 0]
                         gb1 = dR[e, g, b, 1]
                         mumu += m_pt * (ga[0] * (ainv[0] * gb0 + ainv[2] * gb1) + ga[1] * (ainv[2] * gb0 + ainv[1] * gb1))

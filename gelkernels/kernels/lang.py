@@ -40,18 +40,35 @@ from . import layout
 
 # --- the vocabulary, as plain-Python placeholders (the neutral modules import these) ---------
 
-#: name -> ("vector", n) | ("matrix", (n, m)) | ("array", (dtype, ndim)): one table for both backends.
-TYPES = {
-    "vec2": ("vector", 2), "vec3": ("vector", 3), "vec4": ("vector", 4), "vec6": ("vector", 6),
-    "mat25": ("matrix", (2, 5)), "mat33": ("matrix", (3, 3)), "mat43": ("matrix", (4, 3)),
-    "mat53": ("matrix", (5, 3)), "mat54": ("matrix", (5, 4)), "mat63": ("matrix", (6, 3)),
-    "mat87": ("matrix", (8, 7)), "mat97": ("matrix", (9, 7)), "slotmat": ("matrix", (layout.NPRM, 10)),
-    "framemat": ("matrix", (layout.NPF, 3)),
-    "nd1": ("array", ("f64", 1)), "nd2": ("array", ("f64", 2)), "nd3": ("array", ("f64", 3)),
-    "prmvec": ("vector", layout.NPRM),
-    "nd4": ("array", ("f64", 4)),
-    "ni1": ("array", ("i32", 1)), "ni2": ("array", ("i32", 2)), "ni3": ("array", ("i32", 3)),
-}
+
+
+def kernel_types(layers):
+    """name -> ("vector", n) | ("matrix", (n, m)) | ("array", (dtype, ndim)): one table for both
+    backends, for a kernel set of `layers` layers through the thickness (FORMULATION F4.1): the
+    packed derivatives in (q, phi_0..phi_{L-1}) `qmat` ((1 + 6 + L) x (6 + L)), the layers'
+    parameter rows `layprm` (L x NPRM), L-vectors and L x L matrices of the local solve
+    (`layvec`, `laymat`), the solve's result `solvec` (phi_0..phi_{L-1}, iterations, ok), the
+    layers' phi-derivatives of the metric `lay3` (L x 3) and of phi by q `lay6` (L x 6), the
+    per-layer thickness geometry `laygeo` (L x (NLG + L)) and the sensitivities' slot table `slotmat`."""
+    nq = layout.NQS + layers
+    return {
+        "vec2": ("vector", 2), "vec3": ("vector", 3), "vec4": ("vector", 4), "vec6": ("vector", 6),
+        "mat25": ("matrix", (2, 5)), "mat33": ("matrix", (3, 3)), "mat43": ("matrix", (4, 3)),
+        "mat53": ("matrix", (5, 3)), "mat54": ("matrix", (5, 4)), "mat63": ("matrix", (6, 3)),
+        "qmat": ("matrix", (1 + nq, nq)), "slotmat": ("matrix", (layout.NPRM, 9)),
+        "framemat": ("matrix", (layout.NPF, 3)),
+        "layvec": ("vector", layers), "laymat": ("matrix", (layers, layers)), "solvec": ("vector", layers + 2),
+        "layprm": ("matrix", (layers, layout.NPRM)), "lay3": ("matrix", (layers, 3)),
+        "lay6": ("matrix", (layers, 6)), "laygeo": ("matrix", (layers, layout.NLG + layers)),
+        "nd1": ("array", ("f64", 1)), "nd2": ("array", ("f64", 2)), "nd3": ("array", ("f64", 3)),
+        "prmvec": ("vector", layout.NPRM),
+        "nd4": ("array", ("f64", 4)),
+        "ni1": ("array", ("i32", 1)), "ni2": ("array", ("i32", 2)), "ni3": ("array", ("i32", 3)),
+    }
+
+
+#: the types of a one-layer kernel set (kernel_types(1))
+TYPES = kernel_types(1)
 FUNCTIONS = ("cross", "dot", "length", "outer", "transpose", "log", "exp", "pow", "sqrt", "abs",
              "min", "max", "atomic_add")
 
@@ -74,8 +91,10 @@ def grid(*bounds):
 
 f64 = float
 law = law_domain = None          # bindings: the point law a kernel set is built over
-vec2 = vec3 = vec4 = vec6 = prmvec = None
-mat25 = mat33 = mat43 = mat53 = mat54 = mat63 = mat87 = mat97 = slotmat = framemat = None
+NL = 1                           # binding: the number of layers a kernel set is built for
+vec2 = vec3 = vec4 = vec6 = prmvec = layvec = solvec = None
+mat25 = mat33 = mat43 = mat53 = mat54 = mat63 = qmat = slotmat = framemat = None
+laymat = layprm = lay3 = lay6 = laygeo = None
 nd1 = nd2 = nd3 = nd4 = ni1 = ni2 = ni3 = None
 cross = dot = length = outer = transpose = log = exp = sqrt = atomic_add = None
 pow, abs, min, max = pow, abs, min, max   # re-exported so the neutral modules can import them
@@ -248,15 +267,18 @@ def run_module(ns, path, text, dialect, known, tag):
     return kernel_grid(ast.parse(text))
 
 
-def build_namespace(modules, dialect, aliases, tag):
+def build_namespace(modules, dialect, aliases, tag, layers=1):
     """Translate the neutral `modules` (names of files in this package, in dependency order) for
     `dialect` and execute them into one namespace; `aliases` bind names to functions defined by
     the modules (e.g. ``law -> "gel_law"``: the point law a kernel set is built over) as soon as
-    they exist.  `tag` names the namespace (Warp groups functions into modules by it).
-    Returns (namespace, {kernel name: (arg names, grid bounds)})."""
-    ns = dialect.namespace(dict(TYPES))
+    they exist.  `layers` binds the constant NL (layers through the thickness, FORMULATION F4.1)
+    and sizes the layer types (kernel_types).  `tag` names the namespace (Warp groups functions
+    into modules by it).  Returns (namespace, {kernel name: (arg names, grid bounds)})."""
+    ns = dialect.namespace(kernel_types(layers))
     ns["__name__"] = f"gelkernels.kernels._{dialect.name}_{tag}"
-    known = {}
+    pre, post = dialect.constant(layers)
+    ns["NL"] = eval(f"{pre}{int(layers)}{post}", ns)
+    known = {"NL": int(layers)}
     grids = {}
     for mod in modules:
         path = HERE / f"{mod}.py"

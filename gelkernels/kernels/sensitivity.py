@@ -2,32 +2,39 @@
 "Adjoint sensitivities"); backend-neutral kernel source (gelkernels/kernels/lang.py).
 
 For an adjoint vector lam (4 per control point: x, y, z, mu rows) the kernel writes, per
-quadrature point (e, g) and material slot k,
+quadrature point (e, g), layer l and material slot k,
 
-    out[e, g, k] = lam . dR/dp_k(e, g)     at fixed (x, mu),
+    out[e, g, l * NPRM + k] = lam . dR/dp_lk(e, g)     at fixed (x, mu),
 
 the total derivative of the point's residual contributions with respect to its own parameter
-p_k, phi following through the local solve: dphi/dp = -(Psi_phi,p - mu C'_p)/omega_phiphi (F5).
+p_lk, the layers' phi following through the local solve: dphi/dp = -H^-1 (Psi_phi,p - mu C'_p),
+H = Psi_phiphi - mu diag(C_l'') (F5, F5.1; one layer: divided by omega_phiphi).
 With R_x,A = w D_A^T Psi_q and R_mu,A = w [N_A (C - C_n) + grad N_A . f] (gel.py):
 
-    lam . dR/dp = w [Lam . (Psi_q,p + Psi_qphi phi_p) + l_N (C_p + C' phi_p - C_n,p)
-                     + l_g . (f_p + f_phi phi_p)],
+    lam . dR/dp = w [Lam . (Psi_q,p + Psi_qphi phi_p) + l_N (C_p + C' . phi_p - C_n,p)
+                     + l_g . (f_p + f_phi phi_p)]
+                = w [Lam . Psi_q,p + l_N (C_p - C_n,p) + l_g . f_p - y . (Psi_phi,p - mu C'_p)],
 
 Lam = sum_A D_A lam_x,A (the strain variation along lam), l_N = sum_A N_A lam_mu,A,
-l_g = sum_A grad N_A lam_mu,A.  The parameter derivatives are exact, by the structure of the
-energy (no differencing): the network is linear in G (PRM_MOD; evaluated with G = 1 and the
-mixing off), the mixing is affine in chi (PRM_CHI; the law with chi = 1 minus chi = 0, network
-off) and scales as R theta / Omega (PRM_RT, PRM_OMEGA), C and C' scale as T_d / Omega, the
-mobility as D T_d / (Omega R theta) (PRM_DIFF), and for a flat dry reference (B_hat = 0)
-Psi(a, b, phi; T_d) = T_d Psi~(a, T_d b, phi), so its T_d derivatives follow from the b
-derivatives already in the packed Hessian (PRM_TD; the caller checks B_hat = 0).  PRM_AUX
-(J_m, the Mooney-Rivlin ratio) is not differentiated: out[..., PRM_AUX] = 0.
+l_g = sum_A grad N_A lam_mu,A, y = H^-1 (Psi_phiq Lam + l_N C' + f_phi^T l_g) (H is symmetric).  The parameter derivatives are exact, by the structure of the
+energy (no differencing): layer l's network is linear in its G (PRM_MOD; the
+integral with layer l's G = 1 and every other energy off), its mixing is affine in chi (PRM_CHI;
+chi = 1 minus chi = 0, networks off) and scales as R theta / Omega (PRM_RT, PRM_OMEGA), C_l
+and C_l' scale as t_l / Omega_l, the layer's share of the mobility as D_l t_l / (Omega_l
+R theta) (PRM_DIFF), and for a flat dry reference (B_hat = 0)
+Psi(a, b, phi; T_d) = T_d Psi~(a, T_d b, phi) when the layers keep their fractions of T_d, so
+the T_d derivatives follow from the b derivatives already in the packed Hessian (PRM_TD; the
+caller checks B_hat = 0).  For a laminate that T_d derivative (all layers scaled together) is
+written in layer 0's PRM_TD slot and the other layers' PRM_TD slots are 0: the thickness of
+one layer alone is not differentiated.  PRM_AUX
+(J_m, the Mooney-Rivlin ratio) is not differentiated: out[..., l * NPRM + PRM_AUX] = 0.
 """
 from .element import node_variation, pf_vec, point_frame, point_material
-from .gel import mobility_factor, mobility_flux, point_mu
-from .lang import atomic_add, f64, framemat, func, grid, kernel, mat87, nd1, nd2, nd3, nd4, ni1, ni2, prmvec, slotmat, transpose, vec3, vec6
+from .gel import history_phi, layer_mobility, layer_storage, mobility_flux, phi_by_strain, phi_hessian, point_mu
+from .lang import (NL, atomic_add, f64, framemat, func, grid, kernel, laymat, layprm, layvec, nd1, nd2, nd3, nd4,
+                   ni1, ni2, qmat, slotmat, transpose, vec3, vec6)
 from .layout import GRAD, HESS, NPRM, PF_A, PF_B, PF_S, PRM_CHI, PRM_DIFF, PRM_MOD, PRM_OMEGA, PRM_RT, PRM_TD, Q_B, Q_PHI
-from .local_solve import integrate_frame, solve_phi_frame
+from .local_solve import integrate_frame, ldl, ldl_solve, solve_phi_frame
 
 BLK = 4
 
@@ -45,24 +52,27 @@ def adjoint_mu(adj: nd1, conn: ni2, Rb: nd3, dR: nd4, e: int, g: int) -> vec3:
 
 
 @func
-def with_slots(p: prmvec, mod: f64, chi: f64, rt: f64) -> prmvec:
-    """A copy of the parameter vector with G, chi and R theta replaced."""
-    out = prmvec()
-    for k in range(NPRM):
-        out[k] = p[k]
-    out[PRM_MOD] = mod
-    out[PRM_CHI] = chi
-    out[PRM_RT] = rt
+def only_layer(p: layprm, l: int, mod: f64, chi: f64, rt: f64) -> layprm:
+    """A copy of the layers' parameters with layer l's G, chi and R theta replaced and every other
+    layer's energy off (G = R theta = 0; their thicknesses stay)."""
+    out = p
+    for m in range(NL):
+        out[m, PRM_MOD] = 0.0
+        out[m, PRM_RT] = 0.0
+    out[l, PRM_MOD] = mod
+    out[l, PRM_CHI] = chi
+    out[l, PRM_RT] = rt
     return out
 
 
 @func
-def thickness_scaled(P: mat87, b: vec3, Td: f64) -> mat87:
-    """Row GRAD: d/dT_d of (Psi_q, Psi_phi) for a flat dry reference, from the b-derivatives:
-    d Psi_a/dT = (Psi_a + Psi_ab b)/T, d Psi_b/dT = (2 Psi_b + Psi_bb b)/T,
-    d Psi_phi/dT = (Psi_phi + Psi_phib b)/T (Psi = T Psi~(a, T b, phi))."""
-    out = mat87()
-    for i in range(Q_PHI + 1):
+def thickness_scaled(P: qmat, b: vec3, Td: f64) -> qmat:
+    """Row GRAD: d/dT_d of (Psi_q, Psi_phi) for a flat dry reference with the layers' fractions of
+    T_d fixed, from the b-derivatives: d Psi_a/dT = (Psi_a + Psi_ab b)/T,
+    d Psi_b/dT = (2 Psi_b + Psi_bb b)/T, d Psi_phi/dT = (Psi_phi + Psi_phib b)/T
+    (Psi = T Psi~(a, T b, phi))."""
+    out = qmat()
+    for i in range(Q_PHI + NL):
         acc = P[GRAD, i]
         if i >= Q_B and i < Q_PHI:
             acc += P[GRAD, i]
@@ -73,34 +83,50 @@ def thickness_scaled(P: mat87, b: vec3, Td: f64) -> mat87:
 
 
 @func
-def slot_partials(pf: framemat, phi: f64, mp: prmvec, sq: nd2, P: mat87, C: f64,
-                  Cn: f64, c1: f64, lf: f64) -> slotmat:
-    """Row k, per material slot: Psi_q,k (columns 0..5), Psi_phi,k (6), C_k - C_n,k (7), C'_k (8)
-    and l_g . f_k (9; lf = l_g . f), at fixed (q, phi) (module docstring)."""
-    Td = mp[PRM_TD]
-    Omega = mp[PRM_OMEGA]
-    Pnet = integrate_frame(pf, phi, with_slots(mp, 1.0, mp[PRM_CHI], 0.0), sq)
-    Pmix = integrate_frame(pf, phi, with_slots(mp, 0.0, mp[PRM_CHI], mp[PRM_RT]), sq)
-    Pchi = integrate_frame(pf, phi, with_slots(mp, 0.0, 1.0, mp[PRM_RT]), sq)
-    Pchi0 = integrate_frame(pf, phi, with_slots(mp, 0.0, 0.0, mp[PRM_RT]), sq)
-    PT = thickness_scaled(P, pf_vec(pf, PF_B), Td)
+def phi_dot(P: qmat, y: layvec) -> f64:
+    """y . Psi_phi (row GRAD, columns Q_PHI + m)."""
+    acc = 0.0
+    for m in range(NL):
+        acc += y[m] * P[GRAD, Q_PHI + m]
+    return acc
+
+
+@func
+def slot_partials(pf: framemat, phi: layvec, mp: layprm, l: int, sq: nd2, P: qmat, y: layvec, mu: f64,
+                  stor: f64, c1: layvec, dC: f64, lf: f64, lfl: f64) -> slotmat:
+    """Row k, per material slot of layer l: Psi_q,k (columns 0..5), y . (Psi_phi,k - mu C'_k) (6),
+    C_k - C_n,k (7) and l_g . f_k (8) at fixed (q, phi) (module docstring); stor = C - C_n and
+    lf = l_g . f of the whole laminate, dC = C_l - C_n,l and lfl = l_g . f_l of layer l."""
+    Omega = mp[l, PRM_OMEGA]
+    Pnet = integrate_frame(pf, phi, only_layer(mp, l, 1.0, mp[l, PRM_CHI], 0.0), sq)
+    Pmix = integrate_frame(pf, phi, only_layer(mp, l, 0.0, mp[l, PRM_CHI], mp[l, PRM_RT]), sq)
+    Pchi = integrate_frame(pf, phi, only_layer(mp, l, 0.0, 1.0, mp[l, PRM_RT]), sq)
+    Pchi0 = integrate_frame(pf, phi, only_layer(mp, l, 0.0, 0.0, mp[l, PRM_RT]), sq)
     out = slotmat()
     for p in range(6):
         out[PRM_MOD, p] = Pnet[GRAD, p]
-        out[PRM_TD, p] = PT[GRAD, p]
-    out[PRM_MOD, 6] = Pnet[GRAD, Q_PHI]
-    out[PRM_CHI, 6] = Pchi[GRAD, Q_PHI] - Pchi0[GRAD, Q_PHI]
-    out[PRM_RT, 6] = Pmix[GRAD, Q_PHI] / mp[PRM_RT]
-    out[PRM_RT, 9] = -lf / mp[PRM_RT]
-    out[PRM_OMEGA, 6] = -Pmix[GRAD, Q_PHI] / Omega
-    out[PRM_OMEGA, 7] = -(C - Cn) / Omega
-    out[PRM_OMEGA, 8] = -c1 / Omega
-    out[PRM_OMEGA, 9] = -lf / Omega
-    out[PRM_TD, 6] = PT[GRAD, Q_PHI]
-    out[PRM_TD, 7] = (C - Cn) / Td
-    out[PRM_TD, 8] = c1 / Td
-    out[PRM_TD, 9] = lf / Td
-    out[PRM_DIFF, 9] = lf / mp[PRM_DIFF]
+    ymix = phi_dot(Pmix, y)
+    out[PRM_MOD, 6] = phi_dot(Pnet, y)
+    out[PRM_CHI, 6] = phi_dot(Pchi, y) - phi_dot(Pchi0, y)
+    out[PRM_RT, 6] = ymix / mp[l, PRM_RT]
+    out[PRM_RT, 8] = -lfl / mp[l, PRM_RT]
+    out[PRM_OMEGA, 6] = -ymix / Omega + mu * y[l] * c1[l] / Omega
+    out[PRM_OMEGA, 7] = -dC / Omega
+    out[PRM_OMEGA, 8] = -lfl / Omega
+    out[PRM_DIFF, 8] = lfl / mp[l, PRM_DIFF]
+    if l == 0:
+        Td = 0.0
+        for m in range(NL):
+            Td += mp[m, PRM_TD]
+        PT = thickness_scaled(P, pf_vec(pf, PF_B), Td)
+        yc1 = 0.0
+        for m in range(NL):
+            yc1 += y[m] * c1[m]
+        for p in range(6):
+            out[PRM_TD, p] = PT[GRAD, p]
+        out[PRM_TD, 6] = phi_dot(PT, y) - mu * yc1 / Td
+        out[PRM_TD, 7] = stor / Td
+        out[PRM_TD, 8] = lf / Td
     return out
 
 
@@ -108,14 +134,11 @@ def slot_partials(pf: framemat, phi: f64, mp: prmvec, sq: nd2, P: mat87, C: f64,
 def gel_parameter_partials(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2, ref: nd3,
                            phi_n: nd2, phi_it: nd2, prm: nd3, sq: nd2, lam0: f64, dt: f64, adj: nd1,
                            out: nd3):
-    """out[e, g, k] = adj . dR/dp_k at quadrature point (e, g) (see the module docstring)."""
+    """out[e, g, l * NPRM + k] = adj . dR/dp_lk at quadrature point (e, g) (see the module docstring)."""
     for e, g in grid(conn.shape[0], wq.shape[1]):
         pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
         w = pf[PF_S, 1]
         mp = point_material(prm, e, g)
-        Td = mp[PRM_TD]
-        Omega = mp[PRM_OMEGA]
-        mob = mobility_factor(mp, dt)
         mu3 = point_mu(mu, conn, Rb, dR, e, g)
         mu_h = mu3[0]
         gmu = vec3(mu3[1], mu3[2], 0.0)
@@ -124,31 +147,46 @@ def gel_parameter_partials(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd
         lg0 = l3[1]
         lg1 = l3[2]
         Lam = vec6(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        sol = solve_phi_frame(pf, mu_h, phi_it[e, g], mp, sq)
-        phi = sol[0]
+        sol = solve_phi_frame(pf, mu_h, history_phi(phi_it, e, g), mp, sq)
+        phi = layvec()
+        for m in range(NL):
+            phi[m] = sol[m]
         P = integrate_frame(pf, phi, mp, sq)
         for a in range(conn.shape[1]):
             A = conn[e, a]
             DA = node_variation(pf, dR, ddR, e, g, a)
             Lam += DA @ vec3(adj[BLK * A], adj[BLK * A + 1], adj[BLK * A + 2])
-        c1 = -Td / (Omega * phi * phi)
-        c2 = 2.0 * Td / (Omega * phi * phi * phi)
-        wpp = P[HESS + Q_PHI, Q_PHI] - mu_h * c2
-        C = Td * (1.0 / phi - 1.0) / Omega
-        Cn = Td * (1.0 / phi_n[e, g] - 1.0) / Omega
-        fl = mobility_flux(pf_vec(pf, PF_A), phi, gmu, mob)
-        # Lam . Psi_qphi and l_N C' + l_g . f_phi: the responses to dphi
-        qphi = 0.0
-        for p in range(6):
-            qphi += Lam[p] * P[HESS + p, Q_PHI]
-        rphi = lN * c1 + lg0 * fl[0, 4] + lg1 * fl[1, 4]
-        S = slot_partials(pf, phi, mp, sq, P, C, Cn, c1, lg0 * fl[0, 0] + lg1 * fl[1, 0])
-        for k in range(NPRM):
-            phik = -(S[k, 6] - mu_h * S[k, 8]) / wpp
-            s = lN * S[k, 7] + S[k, 9] + (qphi + rphi) * phik
+        cs = layer_storage(mp, phi, history_phi(phi_n, e, g))
+        c1 = layvec()
+        c2 = layvec()
+        stor = 0.0
+        for m in range(NL):
+            c1[m] = cs[m, 0]
+            c2[m] = cs[m, 1]
+            stor += cs[m, 2]
+        F = ldl(phi_hessian(P, mu_h, c2))
+        mobs = layer_mobility(mp, phi, dt)
+        m_pt = 0.0
+        for m in range(NL):
+            m_pt += mobs[m, 1]
+        fl = mobility_flux(pf_vec(pf, PF_A), m_pt, gmu)
+        u = lg0 * fl[0, 4] + lg1 * fl[1, 4]           # l_g . a^-1 grad mu
+        # the responses to dphi_m: Lam . Psi_qphi_m + l_N C_m' + l_g . f_phi_m, through H^-1
+        resp = layvec()
+        for m in range(NL):
+            acc = 0.0
             for p in range(6):
-                s += Lam[p] * S[k, p]
-            out[e, g, k] = w * s
+                acc += Lam[p] * P[HESS + p, Q_PHI + m]
+            resp[m] = acc + lN * c1[m] + mobs[m, 2] * u
+        y = ldl_solve(F, resp)
+        lf = lg0 * fl[0, 0] + lg1 * fl[1, 0]
+        for l in range(NL):
+            S = slot_partials(pf, phi, mp, l, sq, P, y, mu_h, stor, c1, cs[l, 2], lf, mobs[l, 1] * u)
+            for k in range(NPRM):
+                s = lN * S[k, 7] + S[k, 8] - S[k, 6]
+                for p in range(6):
+                    s += Lam[p] * S[k, p]
+                out[e, g, l * NPRM + k] = w * s
 
 
 @kernel
@@ -156,37 +194,46 @@ def gel_history_partials(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4,
                          phi_it: nd2, prm: nd3, sq: nd2, lam0: f64, adj: nd1, Rz: nd1, out: nd3,
                          elems: ni1):
     """The next step's storage C(phi_n) through this step's phi_n = phi(q_n, mu_n; p): with
-    adj = lam_{n+1}, l_N = sum_A N_A lam_mu,A, adds -w l_N C'(phi_n) dphi_n/dz_n into Rz (the
-    adjoint load of step n, 4 per control point) and writes -w l_N C'(phi_n) dphi_n/dp_k to
-    out[e, g, k] (FORMULATION F5, F8; docs/design.md, "Transient adjoint")."""
+    adj = lam_{n+1}, l_N = sum_A N_A lam_mu,A, adds -w l_N C'(phi_n) . dphi_n/dz_n into Rz (the
+    adjoint load of step n, 4 per control point) and writes -w l_N C'(phi_n) . dphi_n/dp_lk to
+    out[e, g, l * NPRM + k] (FORMULATION F5, F5.1, F8; docs/design.md, "Transient adjoint")."""
     for t in grid(elems.shape[0]):
         e = elems[t]
         for g in range(wq.shape[1]):
             pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
             w = pf[PF_S, 1]
             mp = point_material(prm, e, g)
-            Td = mp[PRM_TD]
-            Omega = mp[PRM_OMEGA]
             mu_h = point_mu(mu, conn, Rb, dR, e, g)[0]
             lN = adjoint_mu(adj, conn, Rb, dR, e, g)[0]
-            sol = solve_phi_frame(pf, mu_h, phi_it[e, g], mp, sq)
-            phi = sol[0]
+            sol = solve_phi_frame(pf, mu_h, history_phi(phi_it, e, g), mp, sq)
+            phi = layvec()
+            for m in range(NL):
+                phi[m] = sol[m]
             P = integrate_frame(pf, phi, mp, sq)
-            c1 = -Td / (Omega * phi * phi)
-            c2 = 2.0 * Td / (Omega * phi * phi * phi)
-            wpp = P[HESS + Q_PHI, Q_PHI] - mu_h * c2
-            s = -w * lN * c1
-            S = slot_partials(pf, phi, mp, sq, P, 0.0, 0.0, c1, 0.0)
-            for k in range(NPRM):
-                out[e, g, k] = s * (-(S[k, 6] - mu_h * S[k, 8]) / wpp)
-            dphi_dq = vec6(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-            for p in range(6):
-                dphi_dq[p] = -P[HESS + p, Q_PHI] / wpp
-            dphi_dmu = c1 / wpp
+            cs = layer_storage(mp, phi, phi)
+            c1 = layvec()
+            c2 = layvec()
+            for m in range(NL):
+                c1[m] = cs[m, 0]
+                c2[m] = cs[m, 1]
+            F = ldl(phi_hessian(P, mu_h, c2))
+            y = ldl_solve(F, c1)                       # dphi/dmu = H^-1 C'
+            s = -w * lN
+            for l in range(NL):
+                S = slot_partials(pf, phi, mp, l, sq, P, y, mu_h, 0.0, c1, 0.0, 0.0, 0.0)
+                for k in range(NPRM):
+                    out[e, g, l * NPRM + k] = -s * S[k, 6]
+            dphi_dq = phi_by_strain(P, F)
+            dc_dq = vec6(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            dc_dmu = 0.0
+            for m in range(NL):
+                for p in range(6):
+                    dc_dq[p] += c1[m] * dphi_dq[m, p]
+                dc_dmu += c1[m] * y[m]
             for a in range(conn.shape[1]):
                 A = conn[e, a]
                 DA = node_variation(pf, dR, ddR, e, g, a)
-                dx = transpose(DA) @ dphi_dq
+                dx = transpose(DA) @ dc_dq
                 for i in range(3):
                     atomic_add(Rz, BLK * A + i, s * dx[i])
-                atomic_add(Rz, BLK * A + 3, s * dphi_dmu * Rb[e, g, a])
+                atomic_add(Rz, BLK * A + 3, s * dc_dmu * Rb[e, g, a])

@@ -6,12 +6,14 @@ their first variations for control point A form the 6x3 matrix D_A (element.node
 the tangent block of a pair (A, B) is D_A^T Psi_qq D_B + sum_p Psi_q[p] d2 q_p/du_A du_B
 (element.pair_tangent, docs/kernels.md).  Contributions go by atomic add straight into the fixed
 CSR pattern (row pointer per dof, neighbour slot per element node pair).  The material
-parameters are per quadrature point (prm[e, g, PRM_*]); phi is fixed per point.
+parameters are per quadrature point and layer (prm[e, g, l * NPRM + PRM_*]); phi is fixed per
+point and layer (phi[e, g * NL + l]).
 """
 from .element import (bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
                       point_frame, point_material, strain_gradient)
 from .lang import atomic_add, f64, grid, kernel, nd1, nd2, nd3, nd4, ni1, ni2, ni3, transpose
 from .layout import PF_S
+from .gel import history_phi
 from .local_solve import integrate_frame
 
 
@@ -25,7 +27,7 @@ def assemble_shell(x: nd2, conn: ni2, dR: nd4, ddR: nd4, wq: nd2, ref: nd3, phi:
         for g in range(wq.shape[1]):
             pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
             w = pf[PF_S, 1]
-            P = integrate_frame(pf, phi[e, g], point_material(prm, e, g), sq)
+            P = integrate_frame(pf, history_phi(phi, e, g), point_material(prm, e, g), sq)
             Hr = bending_resultant(pf, P)
             for a in range(conn.shape[1]):
                 DA = node_variation(pf, dR, ddR, e, g, a)

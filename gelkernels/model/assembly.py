@@ -5,16 +5,20 @@ The element kernels (gelkernels/kernels/shell.py, gel.py, loads.py, one neutral 
 backends) add into one residual vector and one CSR data array over the fixed pattern.  They
 take their arguments by name: the dictionaries below use the kernels' argument names, and
 `KernelSet.launch` orders them and derives the launch grid.  The material parameters are a
-table per quadrature point (E, G, NPRM) in the layout of gelkernels/kernels/layout.py
-(FORMULATION F4): constant materials fill it uniformly, material fields per point.
+table per quadrature point (E, G, L * NPRM) in the layout of gelkernels/kernels/layout.py
+(FORMULATION F4, F4.1: one row of NPRM slots per layer of a laminate): constant materials fill it
+uniformly, material fields per point.  The quadrature-point phi of a laminate lives on the
+device as (E, G * L) (layer l of point g at column g * L + l) and is (E, G, L) on the Python side;
+one layer keeps (E, G).
 """
 import os
 
 import numpy as np
 
 from ..kernels import kernel_set
+from ..kernels.layout import NPRM
 from .colouring import colour_classes
-from .materials import point_parameters
+from .materials import n_layers, point_parameters
 from .state import LocalSolveError
 
 MODES = ("deterministic", "atomic")
@@ -54,10 +58,13 @@ class _Uploaded:
         E, G = disc.wq.shape
         self.dim = (E, G)
         self.pattern = pattern
-        self.kernels = kernel_set(backend, material.law)
+        self.layers = n_layers(material)
+        self.kernels = kernel_set(backend, material.law, self.layers)
         self.params = point_parameters(material, section, (E, G)) if params is None else np.array(params, dtype=float)
-        if self.params.shape[:2] != (E, G):
-            raise ValueError(f"params: shape {self.params.shape} does not match the {E} x {G} quadrature points")
+        width = self.layers * NPRM
+        if self.params.shape != (E, G, width):
+            raise ValueError(f"params: shape {self.params.shape} does not match the {E} x {G} quadrature points "
+                             f"and {self.layers} x {NPRM} slots")
         self._tables = dict(
             conn=b.array(disc.conn), Rb=b.array(disc.R), dR=b.array(disc.dR), ddR=b.array(disc.ddR),
             wq=b.array(disc.wq), ref=b.array(disc.ref), prm=b.array(self.params), sq=b.array(section.thickness_rule()),
@@ -67,8 +74,22 @@ class _Uploaded:
         self._Rv = b.zeros(pattern.ndof)
         self._Kv = b.zeros(pattern.nnz)
 
+    @property
+    def phi_shape(self):
+        """The Python-side shape of quadrature-point phi: (E, G), or (E, G, L) for a laminate."""
+        return self.dim if self.layers == 1 else self.dim + (self.layers,)
+
+    def _device_phi(self, phi):
+        """A phi array of phi_shape (or a scalar) as the device layout (E, G * L)."""
+        phi = np.broadcast_to(np.asarray(phi, dtype=np.float64), self.phi_shape)
+        return np.ascontiguousarray(phi).reshape(self.dim[0], -1)
+
+    def _host_phi(self, arr):
+        """A device phi array (E, G * L) as phi_shape."""
+        return self.backend.numpy(arr).reshape(self.phi_shape)
+
     def set_parameters(self, params):
-        """Replace the per-point material table (E, G, NPRM) on the device (same law)."""
+        """Replace the per-point material table (E, G, L * NPRM) on the device (same law)."""
         params = np.asarray(params, dtype=float)
         if params.shape != self.params.shape:
             raise ValueError(f"params: shape {params.shape}, expected {self.params.shape}")
@@ -104,7 +125,7 @@ class ShellAssembler(_Uploaded):
 
     def __init__(self, disc, material, section, backend, params=None):
         super().__init__(disc, material, section, backend, disc.pattern, params)
-        self._phi = backend.array(np.full(self.dim, float(section.phi)))
+        self._phi = backend.array(self._device_phi(float(section.phi)))
 
     def assemble(self, x, pressure=0.0, body_force=(0.0, 0.0, 0.0), want_K=True):
         """Residual R = F_int - F_ext (full, unconstrained) and tangent CSR data (or None)
@@ -127,7 +148,7 @@ class GelAssembler(_Uploaded):
 
     def __init__(self, disc, material, section, backend, pattern, params=None):
         super().__init__(disc, material, section, backend, pattern, params)
-        phi0 = np.full(self.dim, float(section.phi))
+        phi0 = self._device_phi(float(section.phi))
         self._phi_n = backend.array(phi0)
         self._phi = backend.array(phi0)
         self._status = backend.zeros(self.dim)
@@ -135,13 +156,13 @@ class GelAssembler(_Uploaded):
 
     @property
     def phi(self):
-        """Quadrature-point phi of the last assembly (E, G)."""
-        return self.backend.numpy(self._phi)
+        """Quadrature-point phi of the last assembly (E, G), of a laminate (E, G, L)."""
+        return self._host_phi(self._phi)
 
     def set_history(self, phi_n, phi=None):
-        """Set phi_n (and the warm start phi, default phi_n) at the quadrature points."""
-        self.backend.assign(self._phi_n, phi_n)
-        self.backend.assign(self._phi, phi_n if phi is None else phi)
+        """Set phi_n (and the warm start phi, default phi_n) at the quadrature points (phi_shape)."""
+        self.backend.assign(self._phi_n, self._device_phi(phi_n))
+        self.backend.assign(self._phi, self._device_phi(phi_n if phi is None else phi))
 
     def assemble(self, x, mu, dt, want_K=True):
         """Residual (block 4: R_x, R_mu per node) and tangent data at control points x and
@@ -172,7 +193,7 @@ class GelAssembler(_Uploaded):
         return self.backend.array(adjoint)
 
     def parameter_partials(self, x, mu, dt, adjoint):
-        """adjoint . dR/dp per quadrature point and material slot, (E, G, NPRM), at fixed (x, mu)
+        """adjoint . dR/dp per quadrature point and material slot, (E, G, L * NPRM), at fixed (x, mu)
         with phi following the local solve (F5-F7; kernels/sensitivity.py).  `adjoint` has one
         entry per residual row (4 per control point); the phi history and warm start are those of
         the last assembly.  The PRM_TD column assumes a flat dry reference (B_hat = 0)."""
@@ -185,7 +206,7 @@ class GelAssembler(_Uploaded):
     def history_partials(self, x, mu, adjoint):
         """The next step's storage through this state's phi (kernels/sensitivity.py,
         gel_history_partials): (adjoint load on this state, 4 per control point; per-point
-        parameter partials (E, G, NPRM)) for the next step's adjoint `adjoint`; phi is solved
+        parameter partials (E, G, L * NPRM)) for the next step's adjoint `adjoint`; phi is solved
         from the warm start of the last assembly or set_history."""
         b, adj = self.backend, self._adjoint_inputs(x, mu, adjoint)
         out, Rz = b.zeros(self.params.shape), b.zeros(self.pattern.ndof)

@@ -9,9 +9,9 @@ import math
 
 import numpy as np
 
-from ..kernels.layout import PRM_OMEGA, PRM_TD
+from ..kernels.layout import NPRM, PRM_OMEGA, PRM_TD
 from .assembly import GelAssembler
-from .materials import Gel, Section
+from .materials import Gel, Laminate, Section
 from .shell import ShellModel, _components, _history
 from .sparsity import build_block_pattern
 from .state import LocalSolveError, StateLayout
@@ -44,8 +44,8 @@ class GelModel(ShellModel):
         """`mu_i` [N mm/mol], when given, fixes the initial (nearly dry) state instead of `phi0`:
         phi0 is then the root of mu_loc(phi0) = mu_i of the flat stress-free state (F3, F8, F10:
         the dry-state chemical potential as a design variable)."""
-        if not isinstance(material, Gel):
-            raise ValueError("material must be a gelkernels.model.materials.Gel")
+        if not isinstance(material, (Gel, Laminate)):
+            raise ValueError("material must be a gelkernels.model.materials.Gel or Laminate")
         if mu_i is not None:
             phi0 = phi0_from_mu_i(material, mu_i)
         if not (0.0 < phi0 < 1.0):
@@ -103,8 +103,9 @@ class GelModel(ShellModel):
     # --- the model protocol (solvers/protocol.py) ---------------------------------------
     @property
     def state_layout(self):
-        """StateLayout: n_nodes rows of (x, y, z, mu), the phi history at the (E, G) points."""
-        return StateLayout(self.disc.n_nodes, self.block, self.disc.wq.shape)
+        """StateLayout: n_nodes rows of (x, y, z, mu), the phi history at the (E, G) points
+        ((E, G, L) for a laminate: one phi per layer, F4.1)."""
+        return StateLayout(self.disc.n_nodes, self.block, self.assembler.phi_shape)
 
     def begin_step(self, dt, history):
         """Start a backward-Euler step of dt [s] from the converged phi history of the last
@@ -133,9 +134,9 @@ class GelModel(ShellModel):
         return float(R[mu_dofs].sum())
 
     def initial_state(self):
-        """z0 = (X, mu_i) and the quadrature-point phi history (all phi0)."""
+        """z0 = (X, mu_i) and the quadrature-point phi history (all phi0, every layer)."""
         z = np.column_stack([self.disc.X, np.full(self.disc.n_nodes, self.mu_i)])
-        return z, np.full(self.disc.wq.shape, self.phi0)
+        return z, np.full(self.assembler.phi_shape, self.phi0)
 
     def apply_prescribed(self, z, t):
         """Prescribed displacements and mu_bar(t) on the constrained dofs of z (n_cp, 4)."""
@@ -179,7 +180,10 @@ class GelModel(ShellModel):
                 ("mu", is_mu, 1e-13 * T * area / self.material.omega)]
 
     def solvent_content(self, phi):
-        """Total solvent in the shell [mol] from quadrature-point phi (F3): int C(phi) dA_hat."""
+        """Total solvent in the shell [mol] from quadrature-point phi (F3, F4.1): int C(phi) dA_hat,
+        C = sum_l t_l (1/phi_l - 1)/Omega_l."""
         prm = self.material_table
         w = self.disc.wq * self.disc.ref[..., 6] / self.section.lambda0 ** 2
-        return float(np.sum(w * prm[..., PRM_TD] * (1.0 / phi - 1.0) / prm[..., PRM_OMEGA]))
+        phi = np.asarray(phi, dtype=float).reshape(prm.shape[:2] + (-1,))
+        c = prm[..., PRM_TD::NPRM] * (1.0 / phi - 1.0) / prm[..., PRM_OMEGA::NPRM]
+        return float(np.sum(w * c.sum(axis=-1)))

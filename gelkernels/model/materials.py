@@ -186,6 +186,104 @@ class Gel:
 
 _GEL_NETWORKS = {"neo_hookean": "gel", "gent": "gel_gent", "mooney_rivlin": "gel_mooney_rivlin"}
 
+#: the tolerance of the layers' fractions summing to 1
+FRACTION_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Layer:
+    """One layer of a laminate (FORMULATION F4.1): its fraction of the dry thickness T_d (> 0)
+    and its gel (materials.Gel: its own G, network parameter, chi, Omega, D)."""
+
+    fraction: float
+    material: Gel
+
+
+@dataclass(frozen=True)
+class Laminate:
+    """A gel sheet of layers through the thickness (FORMULATION F4.1), bottom (the side of
+    -n) to top: each layer a `Layer` (its fraction of the dry thickness and its Gel), uniform
+    polymer fraction within a layer, every layer in local equilibrium with the one mu.  The
+    layers share the network law and the temperature (R theta); fractions are > 0 and sum to 1.
+    One layer of fraction 1 is exactly its Gel."""
+
+    layers: tuple
+
+    def __post_init__(self):
+        from ..kernels import MAX_LAYERS
+
+        layers = tuple(self.layers)
+        object.__setattr__(self, "layers", layers)
+        if not 1 <= len(layers) <= MAX_LAYERS:
+            raise ValueError(f"layers: {len(layers)} layers, allowed 1..{MAX_LAYERS}")
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, Layer) or not isinstance(layer.material, Gel):
+                raise ValueError(f"layers[{i}]: must be a Layer(fraction, Gel(...)), got {layer!r}")
+            f = layer.fraction
+            if not (isinstance(f, numbers.Real) and math.isfinite(f) and 0.0 < f <= 1.0):
+                raise ValueError(f"layers[{i}].fraction must lie in (0, 1], got {f!r}")
+            if layer.material.network != layers[0].material.network:
+                raise ValueError(f"layers[{i}].material.network must be {layers[0].material.network!r} "
+                                 f"(the layers share one network law), got {layer.material.network!r}")
+            if layer.material.temperature != layers[0].material.temperature:
+                raise ValueError(f"layers[{i}].material.temperature must be {layers[0].material.temperature!r} "
+                                 f"(the layers share R theta), got {layer.material.temperature!r}")
+        total = math.fsum(layer.fraction for layer in layers)
+        if abs(total - 1.0) > FRACTION_RTOL:
+            raise ValueError(f"layers: the fractions must sum to 1 (within {FRACTION_RTOL:g}), got {total!r}")
+
+    @property
+    def n_layers(self):
+        """Number of layers L."""
+        return len(self.layers)
+
+    @property
+    def fractions(self):
+        """The layers' fractions of the dry thickness, bottom to top."""
+        return tuple(float(layer.fraction) for layer in self.layers)
+
+    @property
+    def law(self):
+        """The kernel point law of the layers' network."""
+        return self.layers[0].material.law
+
+    @property
+    def RT(self):
+        """R theta [N mm/mol] (common)."""
+        return self.layers[0].material.RT
+
+    @property
+    def shear_modulus(self):
+        """The thickness-weighted mean of the layers' G [MPa] (a scale, e.g. of round-off floors)."""
+        return math.fsum(layer.fraction * layer.material.shear_modulus for layer in self.layers)
+
+    @property
+    def omega(self):
+        """1 / sum_l f_l / Omega_l [mm^3/mol]: the solvent scale of the laminate (C = T_d (1/phi - 1)/omega
+        when every layer has the same phi)."""
+        return 1.0 / math.fsum(layer.fraction / layer.material.omega for layer in self.layers)
+
+    def fill(self, table):
+        """Write each layer's parameters into its slots of a table (..., L * NPRM)."""
+        for l, layer in enumerate(self.layers):
+            layer.material.fill(table[..., l * NPRM:(l + 1) * NPRM])
+
+    def mu_free(self, phi):
+        """sum_l f_l mu_free,l(phi) [N mm/mol]: the thickness-weighted free-swelling chemical
+        potential of the layers at one phi (defines the initial mu_i of a laminate at phi0, F8,
+        F5.1)."""
+        return math.fsum(layer.fraction * layer.material.mu_free(phi) for layer in self.layers)
+
+
+def n_layers(material):
+    """Layers through the thickness of a material (1 unless a Laminate)."""
+    return getattr(material, "n_layers", 1)
+
+
+def layer_fractions(material):
+    """The layers' fractions of the dry thickness ((1.0,) unless a Laminate)."""
+    return getattr(material, "fractions", (1.0,))
+
 
 @dataclass(frozen=True)
 class Section:
@@ -217,11 +315,14 @@ class Section:
 
 
 def point_parameters(material, section, shape):
-    """The per-quadrature-point parameter table (shape + (NPRM,)) of a uniform material and
-    section (F4): the kernels' layout PRM_*, dry thickness T_d in PRM_TD."""
-    table = np.zeros(tuple(shape) + (NPRM,))
+    """The per-quadrature-point parameter table (shape + (L * NPRM,)) of a uniform material and
+    section (F4, F4.1): the kernels' layout l * NPRM + PRM_*, layer l's dry thickness
+    f_l T_d in its PRM_TD (one layer: T_d)."""
+    fr = layer_fractions(material)
+    table = np.zeros(tuple(shape) + (len(fr) * NPRM,))
     material.fill(table)
-    table[..., PRM_TD] = section.dry_thickness
+    for l, f in enumerate(fr):
+        table[..., l * NPRM + PRM_TD] = f * section.dry_thickness
     return table
 
 
@@ -230,18 +331,43 @@ FIELD_SLOTS = {"shear_modulus": PRM_MOD, "chi": PRM_CHI, "dry_thickness": PRM_TD
                "diffusivity": PRM_DIFF}
 
 
-def field_parameters(table, fields, points):
-    """A copy of the parameter table (E, G, NPRM) with the slots of `fields` (parameter name ->
-    fields.Field) replaced by the fields' values at the quadrature points `points` (F4, issue 13).
-    Every field is validated against its parameter's admissible range first (one-line error
-    naming the field), before anything is evaluated."""
-    from .fields import FIELD_PARAMETERS, validate_field
+def field_columns(name, n_layers):
+    """(parameter, columns of the (E, G, L * NPRM) table) that the field `name` sets (F4.1): a
+    parameter name ('shear_modulus', ...) sets it in every layer (the laminate's dry thickness:
+    every layer's, in proportion), 'layers.<l>.<parameter>' in layer l only (not the dry
+    thickness, whose layers keep their fractions)."""
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "layers":
+        if not (parts[1].isdigit() and int(parts[1]) < n_layers):
+            raise ValueError(f"fields.{name}: layer {parts[1]} does not exist (layers 0..{n_layers - 1})")
+        if parts[2] not in FIELD_SLOTS or parts[2] == "dry_thickness":
+            known = ", ".join(k for k in FIELD_SLOTS if k != "dry_thickness")
+            raise ValueError(f"fields.{name}: not a layer field parameter (known: {known})")
+        return parts[2], [int(parts[1]) * NPRM + FIELD_SLOTS[parts[2]]]
+    if name not in FIELD_SLOTS:
+        from .fields import FIELD_PARAMETERS
 
+        raise ValueError(f"fields.{name}: not a field parameter (known: {', '.join(FIELD_PARAMETERS)}, "
+                         "or layers.<l>.<parameter> for one layer of a laminate)")
+    return name, [l * NPRM + FIELD_SLOTS[name] for l in range(n_layers)]
+
+
+def field_parameters(table, fields, points):
+    """A copy of the parameter table (E, G, L * NPRM) with the columns of `fields` (field name ->
+    fields.Field; names as in field_columns) replaced by the fields' values at the quadrature
+    points `points` (F4, F4.1, issue 13); a dry-thickness field keeps the layers' fractions of
+    the table.  Every field is validated against its parameter's admissible range first (one-line
+    error naming the field), before anything is evaluated."""
+    from .fields import validate_field
+
+    n_layers = np.shape(table)[-1] // NPRM
+    cols = {}
     for name, field in fields.items():
-        if name not in FIELD_SLOTS:
-            raise ValueError(f"fields.{name}: not a field parameter (known: {', '.join(FIELD_PARAMETERS)})")
+        param, cols[name] = field_columns(name, n_layers)
         validate_field(f"fields.{name}", field)
     out = np.array(table, dtype=float)
+    td = out[..., PRM_TD::NPRM]
+    fractions = td / td.sum(axis=-1, keepdims=True)
     for name, field in fields.items():
         if hasattr(field, "knots_u") and np.isnan(points.uv).any():
             raise ValueError(f"fields.{name}: a SplineField lives on one patch's parameter domain; this "
@@ -252,5 +378,6 @@ def field_parameters(table, fields, points):
             raise ValueError(f"fields.{name}: {str(exc).split(': ', 1)[-1]}") from None
         if values.shape != out.shape[:2]:
             raise ValueError(f"fields.{name}: {values.shape} values for {out.shape[:2]} quadrature points")
-        out[..., FIELD_SLOTS[name]] = values
+        for c in cols[name]:
+            out[..., c] = values * fractions[..., c // NPRM] if name == "dry_thickness" else values
     return out
