@@ -1,19 +1,22 @@
 """Per-quadrature-point solve for the layers' phi given mu (FORMULATION F5, F5.1); backend-neutral
 kernel source (gelkernels/kernels/lang.py).
 
-phi = (phi_0..phi_{L-1}) is the root of omega_phi_l = Psi_phi_l - mu C_l'(phi_l) = 0 for every
-layer l, C_l(phi_l) = t_l (1/phi_l - 1)/Omega_l (one layer: the scalar F5 solve).  Safeguarded
-Newton on the L x L system H dphi = -omega_phi, H = Psi_phiphi - mu diag(C_l'') (LDL^T, `ldl`),
-with a bracket [lo_l, hi_l] per layer that only shrinks (from the sign of omega_phi_l): a
-component whose Newton value leaves its bracket, or every component when H is not positive
-definite, is bisected instead; converged when every component took a Newton step of
-|dphi_l| <= 2e-15 phi_l or has a collapsed bracket (F5 asks 1e-13; near the dry state
-1 - phi ~ 1e-3 carries the signal, hence tighter).  A trial phi at which the metric
-g(z) = a - 2 z b is not positive definite at a thickness Gauss point of any layer, or at which a
-layer's energy is not finite (`law_domain`), is inadmissible and counts as "phi too small" in
-every layer.  Also: the LDL^T helpers the condensation uses (gel.py, sensitivity.py) and point
-kernels that evaluate the packed derivatives and the local solve on arrays of point states
-(tests, output).
+phi = (phi_0..phi_{L-1}) is the root of omega_phi_l = Psi_phi_l - mu C_l'(phi_l) = 0 for every layer
+l, C_l(phi_l) = t_l (1/phi_l - 1)/Omega_l (one layer: the scalar F5 solve). Safeguarded Newton on
+the L x L system H dphi = -omega_phi, H = Psi_phiphi - mu diag(C_l'') (LDL^T, `ldl`), with a bracket
+[lo_l, hi_l] per layer from the sign of omega_phi_l linearised at the other layers' Newton values
+(omega_phi_l + sum_{n != l} H_ln dphi_n, which has the sign of -dphi_l; one layer: omega_phi): a
+component whose Newton value leaves its bracket, or every component when H is not positive definite,
+is bisected instead. With one layer (and in flat states, where the layers decouple) the brackets
+only shrink; otherwise a layer's bracket, found at the other layers' old phi, is widened after each
+iteration by twice the first-order shift of its root, sum_n |H_mn/H_mm| |dphi_n|. Converged when
+every component took a Newton step of |dphi_l| <= 2e-15 phi_l or has a collapsed bracket (F5 asks
+1e-13; near the dry state 1 - phi ~ 1e-3 carries the signal, hence tighter). A trial phi at which
+the metric g(z) = a - 2 z b is not positive definite at a thickness Gauss point of any layer, or at
+which a layer's energy is not finite (`law_domain`), is inadmissible and counts as "phi too small"
+in every layer. Also: the LDL^T helpers the condensation uses (gel.py, sensitivity.py) and point
+kernels that evaluate the packed derivatives and the local solve on arrays of point states (tests,
+output).
 """
 from .element import pf_vec
 from .lang import (NL, abs, f64, framemat, func, grid, kernel, law_domain, laymat, layprm, layvec, max, min, nd2,
@@ -112,6 +115,8 @@ def solve_phi(a: vec3, b: vec3, A: vec3, B: vec3, mu: f64, phi0: layvec, lp: lay
         it += 1
         newton = layvec()            # 1 where the Newton value was taken
         conv = layvec()              # 1 where it was taken and the step was at round-off
+        coup = laymat()              # |H_mn / H_mm| (m != n): how far the root of layer m moves with phi_n
+        old = phi
         if admissible(a, b, A, B, phi, lp, sq) == 1:
             P = integrate(a, b, A, B, phi, lp, sq)
             r = layvec()
@@ -125,13 +130,26 @@ def solve_phi(a: vec3, b: vec3, A: vec3, B: vec3, mu: f64, phi0: layvec, lp: lay
                 for n in range(NL):
                     H[m, n] = P[HESS + Q_PHI + m, Q_PHI + n]
                 H[m, m] = P[HESS + Q_PHI + m, Q_PHI + m] - mu * c2
-                if r[m] > 0.0:
+            F = ldl(H)
+            pd = ldl_positive(F)
+            d = layvec()
+            if pd == 1:
+                d = ldl_solve(F, -r)
+            for m in range(NL):
+                # the sign of layer m's residual with the other layers at their Newton values
+                # (H positive definite; else at their present values): one layer, omega_phi
+                rho = r[m]
+                for n in range(NL):
+                    if n != m:
+                        if pd == 1:
+                            rho += H[m, n] * d[n]
+                        if H[m, m] != 0.0:
+                            coup[m, n] = abs(H[m, n] / H[m, m])
+                if rho > 0.0:
                     hi[m] = phi[m]
                 else:
                     lo[m] = phi[m]
-            F = ldl(H)
-            if ldl_positive(F) == 1:
-                d = ldl_solve(F, -r)
+            if pd == 1:
                 for m in range(NL):
                     new = phi[m] + d[m]
                     if new > lo[m] and new < hi[m]:
@@ -142,11 +160,23 @@ def solve_phi(a: vec3, b: vec3, A: vec3, B: vec3, mu: f64, phi0: layvec, lp: lay
         else:
             for m in range(NL):
                 lo[m] = phi[m]
+        for m in range(NL):
+            if newton[m] == 0.0:
+                phi[m] = 0.5 * (lo[m] + hi[m])
+        # a layer's bracket was found at the other layers' old phi: widen it by (twice) the first-
+        # order shift of its root, sum_n |H_mn / H_mm| |dphi_n| (nothing for one layer or flat states)
+        for m in range(NL):
+            shift = 0.0
+            for n in range(NL):
+                if n != m:
+                    shift += 2.0 * coup[m, n] * abs(phi[n] - old[n])
+            if shift > 0.0:
+                lo[m] = max(lo[m] - shift, 0.0)
+                hi[m] = min(hi[m] + shift, 1.0)
         finished = 1
         beyond = 0
         for m in range(NL):
             if newton[m] == 0.0:
-                phi[m] = 0.5 * (lo[m] + hi[m])
                 if hi[m] - lo[m] <= PHI_RTOL * phi[m]:
                     if hi[m] >= 1.0:
                         beyond = 1   # no admissible phi with omega_phi > 0: no root
