@@ -191,3 +191,46 @@ def test_identical_layers_gel_residual_is_the_single_layer(backend):
     (R1, p1), (R2, p2) = out
     assert np.abs(R2 - R1).max() <= 1e-10 * np.abs(R1).max()
     assert np.abs(p2 - p1[..., None]).max() <= 1e-12
+
+
+def _strip(backend, delta, sublayers=1):
+    from gelkernels.design.bilayer import bilayer_reference
+    from gelkernels.design.equilibrium import steady_state
+    from gelkernels.design.problems import bilayer_strip, strip_curvature
+
+    g0, g1 = Gel(0.1, 0.1), Gel(0.1 * (1.0 + delta), 0.1)
+    m = bilayer_strip(g0, g1, sublayers=sublayers, backend=backend)
+    st = steady_state(m)
+    kappa, spread = strip_curvature(m, st.z)
+    Td = m.section.dry_thickness
+    return kappa, spread, bilayer_reference(g0, g1, 0.5 * Td, 0.5 * Td), st
+
+
+def test_bilayer_strip_curls_to_the_bilayer_curvature(backend):
+    """A free flat bilayer strip in its bath (mu0 = 0, steady state; the top layer's G 2% higher,
+    so it swells less) curls uniformly to the curvature of force and moment balance of its two
+    layers (drained stretching, bending at each layer's phi: design/bilayer.py) within 0.5%; its
+    layers' phi straddle their free-swelling roots (the softer layer is held back)."""
+    from gelkernels.design.bilayer import free_swelling
+
+    kappa, spread, ref, st = _strip(backend, 0.02)
+    assert abs(kappa / ref["model"] - 1.0) <= 5e-3
+    assert spread <= 1e-3 * kappa
+    phi = st.phi.reshape(-1, 2).mean(axis=0)
+    p0, p1 = free_swelling(Gel(0.1, 0.1))[0], free_swelling(Gel(0.102, 0.1))[0]
+    assert p0 < phi[0] < phi[1] < p1
+
+
+@pytest.mark.slow
+def test_bilayer_strip_converges_to_timoshenko(backend):
+    """As the mismatch falls (G of the top layer 4%, 2%, 1% higher) the strip's curvature error
+    against the two-layer balance falls in proportion (below 0.5%, 0.25%, 0.12%); with each layer
+    split into 4 sub-layers (their bending drained too) the curvature is Timoshenko's (drained
+    moduli) within 2% (docs/verification.md, "Bilayer strip")."""
+    errs = []
+    for delta in (0.04, 0.02, 0.01):
+        kappa, _, ref, _ = _strip(backend, delta)
+        errs.append(abs(kappa / ref["model"] - 1.0))
+    assert errs[0] <= 5e-3 and errs[1] <= 0.6 * errs[0] and errs[2] <= 0.6 * errs[1]
+    kappa, _, ref, _ = _strip(backend, 0.02, sublayers=4)
+    assert abs(kappa / ref["timoshenko"] - 1.0) <= 2e-2

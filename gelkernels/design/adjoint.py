@@ -19,12 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.materials import FIELD_SLOTS
+from ..kernels.layout import NPRM
+from ..model.materials import field_columns
 
 
 @dataclass
 class Sensitivity:
-    """dJ/dp at every quadrature point and material slot, `points` (E, G, NPRM), and dJ/du_D at
+    """dJ/dp at every quadrature point and material slot, `points` (E, G, L * NPRM), and dJ/du_D at
     every prescribed dof of the full state, `prescribed` (n_dofs; 0 at free dofs)."""
 
     points: np.ndarray
@@ -32,14 +33,16 @@ class Sensitivity:
     flat_reference: bool
 
     def field_gradient(self, name, field, qpoints):
-        """dJ/d(coefficients) of a material field of parameter `name` ('shear_modulus', 'chi',
-        'dry_thickness', 'omega', 'diffusivity'; fields.py) evaluated at `qpoints`."""
-        if name not in FIELD_SLOTS:
-            raise ValueError(f"{name}: not a field parameter (known: {', '.join(FIELD_SLOTS)})")
-        if name == "dry_thickness" and not self.flat_reference:
+        """dJ/d(coefficients) of a material field `name` ('shear_modulus', 'chi', 'dry_thickness',
+        'omega', 'diffusivity' in every layer, or 'layers.<l>.<parameter>' in one layer of a
+        laminate; materials.field_columns) evaluated at `qpoints`: J_field^T summed over the
+        columns the field sets (F4.1; a laminate's dry-thickness derivative, all layers scaled
+        together, is in layer 0's column, kernels/sensitivity.py)."""
+        param, cols = field_columns(name, self.points.shape[-1] // NPRM)
+        if param == "dry_thickness" and not self.flat_reference:
             raise ValueError("dry_thickness: sensitivities need a flat dry reference (B_hat = 0 at every "
                              "quadrature point); this sheet is curved")
-        return field.jacobian(qpoints).T @ self.points[..., FIELD_SLOTS[name]].reshape(-1)
+        return field.jacobian(qpoints).T @ self.points[..., cols].sum(axis=-1).reshape(-1)
 
 
 def equilibrium_sensitivity(model, z, t, dJdz, linear):

@@ -148,3 +148,48 @@ def saddle(a=10.0, T=0.2, rho=40.0, n=13, n_field=10, G_start=(0.4, 0.15), bound
     design = ShapeDesign(m, {"shear_modulus": field}, {"shear_modulus": bounds}, objective,
                          {"shear_modulus": smoothness(field, weight=smooth)})
     return SaddleProblem(design, a, T, rho, gel, objective)
+
+
+def bilayer_strip(gel0, gel1, fraction0=0.5, sublayers=1, length=4.0, width=0.4, T=0.1, nx=15, backend=None,
+                  device=None, threads=None):
+    """A flat, free gel strip [-length/2, length/2] x [-width/2, width/2] (initial thickness T, the gel
+    swollen to phi0 = 0.999; nx x 1 quadratic elements, nx odd) of two layers through the thickness
+    (FORMULATION F4.1): gel0 at the bottom (fraction0 of the dry thickness), gel1 on top, each
+    split into `sublayers` identical layers; every mu dof in the bath at mu0 = 0 (steady state:
+    design.equilibrium.steady_state).  Rigid motions: the centre control point is fixed, the y
+    and z of its neighbour along x and the z of its neighbour along y (the strip curls freely)."""
+    from ..model.gel import GelModel
+    from ..model.materials import Laminate, Layer
+    from ..nurbs.geometry import rectangle
+    from .equilibrium import bathe
+
+    if not (isinstance(nx, int) and nx >= 3 and nx % 2 == 1):
+        raise ValueError(f"nx must be an odd integer >= 3 (a control point at the centre), got {nx!r}")
+    if not (isinstance(sublayers, int) and sublayers >= 1):
+        raise ValueError(f"sublayers must be an integer >= 1, got {sublayers!r}")
+    f0, f1 = fraction0 / sublayers, (1.0 - fraction0) / sublayers
+    lam = Laminate(tuple(Layer(f0, gel0) for _ in range(sublayers)) + tuple(Layer(f1, gel1) for _ in range(sublayers)))
+    m = GelModel(rectangle(length, width, nx=nx, ny=1, origin=(-length / 2, -width / 2, 0.0)), lam, T, phi0=0.999,
+                 mu0=0.0, backend=backend, device=device, threads=threads)
+    X = m.disc.X
+    c = int(np.argmin(np.linalg.norm(X, axis=1)))
+    nb = np.argsort(np.linalg.norm(X - X[c], axis=1))[1:5]
+    ax = nb[np.abs(X[nb, 1]) < 1e-9 * length]
+    ay = nb[np.abs(X[nb, 0]) < 1e-9 * length]
+    m.fix_nodes([c], "xyz")
+    m.fix_nodes(ax[:1], "yz")
+    m.fix_nodes(ay[:1], "z")
+    return bathe(m)
+
+
+def strip_curvature(model, z):
+    """The strip's curvature along its length [1/mm]: the median over the quadrature points of
+    b_11 / a_11 of the mid-surface of state z (F2), and its spread (max - min)."""
+    d, x = model.disc, np.asarray(z, dtype=float)[:, :3]
+    a1 = np.einsum("ega,eai->egi", d.dR[..., 0], x[d.conn])
+    a2 = np.einsum("ega,eai->egi", d.dR[..., 1], x[d.conn])
+    x11 = np.einsum("ega,eai->egi", d.ddR[..., 0], x[d.conn])
+    n = np.cross(a1, a2)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    k = np.abs(np.einsum("egi,egi->eg", x11, n) / np.einsum("egi,egi->eg", a1, a1))
+    return float(np.median(k)), float(np.ptp(k))

@@ -10,6 +10,7 @@ Layout (docs/scenarios.md has the full table):
                       the material per quadrature point (fields, issue 13); attrs thickness,
                       dry_thickness, lambda0, material_slots (JSON: column of each parameter)
     /outputs          time or load_factor (n,), x (n, n_cp, 3), mu (n, n_cp), phi (n, E, G),
+                      (a laminate's phi per layer: (n, E, G, L), likewise in /checkpoint)
                       reactions (n, ndof), step (n,) index of the step that produced each output
     /steps            t, dt, dt_next, newton_iterations, failed_steps, influx, wall_s, newton_offset
     /newton           residual (m, 1 + n_fields): total and per-field free-dof residual norms of
@@ -212,7 +213,7 @@ class ResultsWriter:
         mg["X"] = d.X
         mg["wq"] = d.wq
         mg["uv"] = element_basis(s, _ngauss(scenario)).uv
-        mg["material"] = np.asarray(model.material_table, dtype="f8")    # (E, G, NPRM): fields per point
+        mg["material"] = np.asarray(model.material_table, dtype="f8")    # (E, G, L * NPRM): fields per point and layer
         mg.attrs["material_slots"] = json.dumps(MATERIAL_SLOTS)
         mg.attrs.update(thickness=model.section.thickness, dry_thickness=model.section.dry_thickness,
                         lambda0=model.section.lambda0)
@@ -235,14 +236,15 @@ class ResultsWriter:
         self.d["newton"].attrs["fields"] = json.dumps(["total"] + [n for n, _, _ in model.field_masks()])
         if self.gel:
             og.create_dataset("mu", (0, n_cp), maxshape=(None, n_cp), dtype="f8", chunks=(1, n_cp), **_CHECKED)
-            og.create_dataset("phi", (0, E, G), maxshape=(None, E, G), dtype="f8", chunks=(1, E, G), **_CHECKED)
+            ph = tuple(model.state_layout.history_shape)     # (E, G); a laminate's (E, G, L): phi per layer
+            og.create_dataset("phi", (0,) + ph, maxshape=(None,) + ph, dtype="f8", chunks=(1,) + ph, **_CHECKED)
             cg = _Group(f.create_group("checkpoint"), self.d)
             cg.create_dataset("z", (2, n_cp, 4), dtype="f8", chunks=(1, n_cp, 4), **_CHECKED)
-            cg.create_dataset("phi", (2, E, G), dtype="f8", chunks=(1, E, G), **_CHECKED)
+            cg.create_dataset("phi", (2,) + ph, dtype="f8", chunks=(1,) + ph, **_CHECKED)
             cg.create_dataset("state", data=np.full((2, 6), -1.0), chunks=(1, 6), **_CHECKED)
             cg.create_dataset("digest", data=np.array([b"", b""], dtype="S64"), chunks=(1,), **_CHECKED)
             if (scenario.get("time") or {}).get("rtol_time") is not None:
-                cg.create_dataset("past_phi", (2, 2, E, G), dtype="f8", chunks=(1, 2, E, G), **_CHECKED)
+                cg.create_dataset("past_phi", (2, 2) + ph, dtype="f8", chunks=(1, 2) + ph, **_CHECKED)
                 cg.create_dataset("past", data=np.zeros((2, 4)), chunks=(1, 4), **_CHECKED)
         st = _Group(f.create_group("status"), self.d)
         st.create_dataset("completed", data=np.zeros(1, dtype="i1"), chunks=(1,), **_CHECKED)
