@@ -234,3 +234,32 @@ def test_bilayer_strip_converges_to_timoshenko(backend):
     assert errs[0] <= 5e-3 and errs[1] <= 0.6 * errs[0] and errs[2] <= 0.6 * errs[1]
     kappa, _, ref, _ = _strip(backend, 0.02, sublayers=4)
     assert abs(kappa / ref["timoshenko"] - 1.0) <= 2e-2
+
+
+@pytest.mark.parametrize("layers, message", [
+    ((Layer(0.5, GEL), Layer(0.4, GEL)), r"^layers: the fractions must sum to 1"),
+    ((Layer(-0.2, GEL), Layer(1.2, GEL)), r"^layers\[0\]\.fraction must lie in \(0, 1\]"),
+    ((Layer(0.5, GEL), Layer(0.5, Gel(0.1, network="gent", jm=10.0))), r"^layers\[1\]\.material\.network must be"),
+    ((Layer(1.0, "gel"),), r"^layers\[0\]: must be a Layer"),
+])
+def test_bad_laminates_are_refused(layers, message):
+    """A laminate whose fractions are not positive or do not sum to 1, or whose layers mix network
+    laws: a one-line error naming the field, before anything is built."""
+    with pytest.raises(ValueError, match=message):
+        Laminate(layers)
+
+
+def test_layer_fields_set_one_layer():
+    """A field named layers.<l>.<parameter> sets that layer's column only; a plain name every
+    layer's; the dry thickness keeps the layers' fractions; a layer that does not exist is refused."""
+    from gelkernels.model.fields import ConstantField, QuadraturePoints
+    from gelkernels.model.materials import field_parameters
+
+    pts = QuadraturePoints(uv=np.zeros((2, 3, 2)), X=np.zeros((2, 3, 3)), n_elements=2)
+    base = point_parameters(BI, SEC, (2, 3))
+    out = field_parameters(base, {"layers.1.shear_modulus": ConstantField(0.7), "dry_thickness": ConstantField(2.0)},
+                           pts)
+    assert np.all(out[..., NPRM + 0] == 0.7) and np.all(out[..., 0] == base[..., 0])
+    assert np.allclose(out[..., 5], 0.8) and np.allclose(out[..., NPRM + 5], 1.2)
+    with pytest.raises(ValueError, match=r"^fields\.layers\.2\.chi: layer 2 does not exist"):
+        field_parameters(base, {"layers.2.chi": ConstantField(0.2)}, pts)
