@@ -77,6 +77,7 @@ def test_material_path_with_fixed_mu_i_is_refused():
                gradient="adjoint", max_iter=1)
 
 
+@pytest.mark.slow   # 60-90 s per backend: two whole MMA runs (the numbers: docs/inverse.md)
 def test_two_variable_identification_adjoint_matches_finite_differences(backend):
     """mu0 and the prescribed in-plane displacement of the solvent edge (targets -200 J/mol and
     0.5 mm, starts 10 % off, 0.5 % noise, 30 min) with tol = 1e-4: the adjoint run reaches the

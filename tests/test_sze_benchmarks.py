@@ -24,6 +24,7 @@ def _table_errors(case, backend, mesh, lf_max, table):
     return res, cmp[:, 1 + 2 * k:]
 
 
+@pytest.mark.slow   # 20-25 s per backend; the algorithm's own checks are in test_path_following.py
 def test_slit_annular_plate_first_levels(backend):
     """Slit annular plate, 32 x 4 cubic elements (circumference x radius), to 0.05 P_max: W_A and
     W_B within 0.5% of Sze's Table 4a at its first 2 load levels (measured -0.27% at most), no
@@ -33,6 +34,7 @@ def test_slit_annular_plate_first_levels(backend):
     assert res.failed_steps == 0 and res.events == []
 
 
+@pytest.mark.slow   # 15-20 s per backend
 def test_pinched_hemisphere_first_tenth(backend):
     """Pinched hemisphere (18 deg hole), quarter model 12 x 12 cubic, to 0.1 P_max: V_A and -U_B
     within 2% of Sze's Table 5a (measured -0.9% and -1.5% at 0.1 P_max; the coarse mesh is
