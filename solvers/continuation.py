@@ -130,7 +130,9 @@ class ContinuationResult:
     the tangent's determinant sign and negative pivots (None when unknown: an iterative linear
     solver, or off-diagonal pivoting) and the stiffness parameter q.db.  `events`: the critical
     points found, (step index after which the change was seen, "limit point" or "bifurcation",
-    load factor there); `initial_pivots`: (det sign, negative pivots) at the unloaded state."""
+    load factor there); `initial_pivots`: (det sign, negative pivots) at the unloaded state;
+    `completed`: the run reached lf_max (or its stop criterion), else `message` says where and
+    why it ended (max_steps, or no step converged)."""
 
     load_factors: list = field(default_factory=list)
     states: list = field(default_factory=list)
@@ -212,10 +214,11 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
     program time is the load factor lf) from lf = 0 by arc-length steps, with the fallbacks,
     the landing on lf_max and the critical-point detection of the module docstring.
 
-    Ends (completed) when `stop(model, x, lf)` returns True, when lf reaches `lf_max` (landed on
-    exactly unless the landing step fails), or after `options.max_steps` steps; gives up
-    (completed False, with the message) when Delta l falls below dl_min and every fallback
-    fails.  Prescribed displacements must be zero (load control only).  `on_step(res)` is called
+    Ends completed when lf reaches `lf_max` (landed on exactly unless the landing step fails) or
+    `stop(model, x, lf)` returns True: `completed` means the run reached its goal.  Ends not
+    completed, with the message saying where, after `options.max_steps` accepted steps ("stopped
+    at max_steps = N at lf = ..."), or when Delta l falls below dl_min and every fallback fails
+    ("gave up at lf = ...").  Prescribed displacements must be zero (load control only).  `on_step(res)` is called
     after each accepted step (res holds it last)."""
     opt = options if isinstance(options, ContinuationOptions) else ContinuationOptions(**options)
     x, _ = model.initial_state()
@@ -315,8 +318,8 @@ def solve_arclength(model, options, lf_max=None, stop=None, linear_solver="direc
             return res
         factor = math.sqrt(opt.target_iterations / max(its, 1))
         dl = min(max(dl * min(max(factor, 1 / opt.grow_max), opt.grow_max), opt.dl_min), opt.dl_max)
-    res.completed = True
-    res.message = f"stopped after max_steps = {opt.max_steps}"
+    goal = "" if lf_max is None else f" before lf_max = {lf_max:g}"
+    res.message = f"stopped at max_steps = {opt.max_steps} at lf = {pt.lf:.6g}{goal}"
     return res
 
 

@@ -121,3 +121,16 @@ def test_path_following_rejects_bad_options():
         ContinuationOptions(arc_length=1.0, grow_max=1.0)
     with pytest.raises(ValueError, match="control_dof"):
         ContinuationOptions(arc_length=1.0, control_dof=-1)
+
+
+def test_a_run_ending_at_max_steps_is_not_completed(backend):
+    """`completed` means "reached lf_max": the balloon stopped after 3 steps on its way to a
+    pressure it never reaches says so, with where it stopped; the same run given an lf_max it
+    passes within those steps is completed and lands on it exactly."""
+    m = balloon(backend)
+    res = solve_arclength(m, ContinuationOptions(arc_length=1.0, dl_max=1.5, max_steps=3), lf_max=1e6)
+    assert not res.completed and len(res.load_factors) == 3
+    assert res.message == f"stopped at max_steps = 3 at lf = {res.load_factors[-1]:.6g} before lf_max = 1e+06"
+    lf = 0.5 * (res.load_factors[1] + res.load_factors[2])
+    done = solve_arclength(m, ContinuationOptions(arc_length=1.0, dl_max=1.5, max_steps=3), lf_max=lf)
+    assert done.completed and done.load_factors[-1] == lf and done.message == "", done.message

@@ -152,6 +152,19 @@ CASES = [
      "bc.3.type", "'rigid_diaphragm'"),
     ("load_factors_order", SHELL, _set("load_steps.load_factors", [1.0, 0.5]), "load_steps.load_factors",
      "increasing"),
+    ("continuation_dl_min", SHELL, _set("continuation", {"arc_length": 1.0, "lf_max": 1.0, "dl_min": 2.0}),
+     "continuation.dl_min", "dl_min <= arc_length"),
+    ("continuation_dl_max", SHELL, _set("continuation", {"arc_length": 1.0, "lf_max": 1.0, "dl_max": 0.5}),
+     "continuation.dl_max", "dl_max >= arc_length"),
+    ("continuation_predictor", SHELL, _set("continuation", {"arc_length": 1.0, "lf_max": 1.0, "predictor": "secant"}),
+     "continuation.predictor", "'increment'"),
+    ("continuation_fallback", SHELL, _set("continuation", {"arc_length": 1.0, "lf_max": 1.0, "fallbacks": ["arc"]}),
+     "continuation.fallbacks.0", "'displacement'"),
+    ("continuation_fallbacks_twice", SHELL, _set("continuation", {"arc_length": 1.0, "lf_max": 1.0,
+                                                                  "fallbacks": ["load", "load"]}),
+     "continuation.fallbacks", "distinct"),
+    ("continuation_turn", SHELL, _set("continuation", {"arc_length": 1.0, "lf_max": 1.0, "max_turn_deg": 270.0}),
+     "continuation.max_turn_deg", "180"),
 ]
 
 
@@ -242,3 +255,20 @@ def test_cli_subprocess_refuses_before_importing_a_backend(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "gel.phi0" in r.stderr and "0 < phi0 < 1" in r.stderr
     assert not (tmp_path / "r.h5").exists()
+
+
+def test_continuation_table_sets_every_path_following_option():
+    """Every key of [continuation] reaches ContinuationOptions (solvers/continuation.py); unset
+    keys keep its defaults."""
+    from solvers.continuation import ContinuationOptions
+
+    given = {"arc_length": 2.0, "lf_max": 0.5, "constraint": "riks", "psi": 0.5, "target_iterations": 4,
+             "max_steps": 17, "dl_min": 0.01, "dl_max": 5.0, "grow_max": 1.5, "max_iter": 12, "rtol": 1e-9,
+             "utol": 1e-8, "predictor": "work", "max_turn_deg": 45.0, "fallbacks": ["load"]}
+    scn = with_overrides(EXAMPLES / "scordelis_lo.toml", {"continuation": given})
+    opt = scn.continuation.options()
+    for key, value in given.items():
+        if key != "lf_max":
+            assert getattr(opt, key) == (tuple(value) if key == "fallbacks" else value), key
+    plain = with_overrides(EXAMPLES / "scordelis_lo.toml", {"continuation": {"arc_length": 2.0, "lf_max": 0.5}})
+    assert plain.continuation.options() == ContinuationOptions(2.0)

@@ -271,12 +271,10 @@ def _run_static(scn, model, linear, on_step):
         lsp = scn.load_steps
         return solve_static(model, lsp.load_factors, linear, newton_options(scn), lsp.max_cuts,
                             raise_on_failure=False, on_step=on_step)
-    from solvers.continuation import ContinuationOptions, solve_arclength
+    from solvers.continuation import solve_arclength
 
     c = scn.continuation
-    opts = ContinuationOptions(c.arc_length, c.constraint, psi=c.psi, target_iterations=c.target_iterations,
-                               max_steps=c.max_steps)
-    return solve_arclength(model, opts, lf_max=c.lf_max, linear_solver=linear, on_step=on_step)
+    return solve_arclength(model, c.options(), lf_max=c.lf_max, linear_solver=linear, on_step=on_step)
 
 
 def default_figures(scn):

@@ -30,10 +30,12 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError,
 
 from . import limits
 from gelkernels.model.materials import Gel
+from solvers.continuation import FALLBACKS, ContinuationOptions
 from solvers.newton import NewtonOptions
 from solvers.transient import RTOL_TIME, TransientOptions
 
 _TIME = TransientOptions()        # the solver's defaults of the time program
+_ARC = ContinuationOptions(1.0)   # the path following's defaults ([continuation])
 
 
 Side = Literal["u0", "u1", "v0", "v1"]
@@ -621,14 +623,36 @@ class LoadSteps(_Model):
 
 
 class Continuation(_Model):
-    """Arc-length continuation through limit points in place of load steps (solvers/continuation.py)."""
+    """Arc-length continuation through limit points in place of load steps (solvers/continuation.py,
+    docs/continuation.md); an unset key keeps ContinuationOptions' default (read from there)."""
 
     arc_length: float = Field(gt=0, description="initial arc length Delta l (norm of the path dofs, solvers/continuation.py)")
     lf_max: float = Field(gt=0, description="stop once the load factor passes this value")
-    constraint: Literal["cylindrical", "riks"] = "cylindrical"
-    psi: float = Field(default=0.0, ge=0, description="load-term weight of the constraint")
-    target_iterations: int = Field(default=5, ge=1, le=50)
-    max_steps: int = Field(default=200, ge=1, le=100000)
+    constraint: Literal["cylindrical", "riks"] = _ARC.constraint
+    psi: float = Field(default=_ARC.psi, ge=0, description="load-term weight of the constraint")
+    target_iterations: int = Field(default=_ARC.target_iterations, ge=1, le=50)
+    max_steps: int = Field(default=_ARC.max_steps, ge=1, le=100000)
+    dl_min: Optional[float] = Field(default=None, gt=0, description=(
+        "smallest arc length before the fallbacks (default arc_length/1024); dl_min <= arc_length"))
+    dl_max: Optional[float] = Field(default=None, gt=0, description=(
+        "largest arc length (default 16 arc_length); dl_max >= arc_length"))
+    grow_max: float = Field(default=_ARC.grow_max, gt=1, le=100, description="largest change of Delta l per step")
+    max_iter: int = Field(default=_ARC.max_iter, ge=1, le=200, description="corrector iterations per step")
+    rtol: float = Field(default=_ARC.rtol, gt=0, lt=1, description="corrector residual tolerance")
+    utol: float = Field(default=_ARC.utol, gt=0, lt=1, description="corrector increment tolerance at round-off")
+    predictor: Literal["increment", "work"] = _ARC.predictor
+    max_turn_deg: float = Field(default=_ARC.max_turn_deg, gt=0, le=180, description=(
+        "largest angle between consecutive arc increments [deg] (180: no check)"))
+    fallbacks: list[Literal[FALLBACKS]] = Field(default=list(_ARC.fallbacks), max_length=len(FALLBACKS), description=(
+        "controls tried in order once Delta l < dl_min; [] gives up there"))
+
+    def options(self):
+        """The ContinuationOptions of this table (solvers/continuation.py)."""
+        return ContinuationOptions(self.arc_length, self.constraint, dl_min=self.dl_min, dl_max=self.dl_max,
+                                   psi=self.psi, target_iterations=self.target_iterations, grow_max=self.grow_max,
+                                   max_iter=self.max_iter, max_steps=self.max_steps, rtol=self.rtol, utol=self.utol,
+                                   predictor=self.predictor, max_turn_deg=self.max_turn_deg,
+                                   fallbacks=tuple(self.fallbacks))
 
 
 class SolverSettings(_Model):
@@ -1267,6 +1291,22 @@ def _collapsed_side_problems(s, surfs):
     return errs
 
 
+def _continuation_problems(c):
+    """[continuation]: dl_min <= arc_length <= dl_max, distinct fallbacks (ContinuationOptions'
+    own checks, named by field before anything runs)."""
+    errs = []
+    if c.dl_min is not None and c.dl_min > c.arc_length:
+        errs.append(("continuation.dl_min", f"{c.dl_min!r} exceeds arc_length (allowed: 0 < dl_min <= arc_length = "
+                                            f"{c.arc_length!r})"))
+    if c.dl_max is not None and c.dl_max < c.arc_length:
+        errs.append(("continuation.dl_max", f"{c.dl_max!r} is below arc_length (allowed: dl_max >= arc_length = "
+                                            f"{c.arc_length!r})"))
+    if len(set(c.fallbacks)) != len(c.fallbacks):
+        errs.append(("continuation.fallbacks", f"{c.fallbacks!r} repeats a control (allowed: distinct entries of "
+                                               f"{list(FALLBACKS)})"))
+    return errs
+
+
 def _cross_checks(s):
     """Checks that involve several fields; returns (field, message) pairs."""
     errs = []
@@ -1291,6 +1331,8 @@ def _cross_checks(s):
             errs.append(("load_steps.load_factors", "allowed: strictly increasing load factors > 0"))
         if s.analysis == "linear" and s.continuation is not None:
             errs.append(("analysis", "'linear' with a [continuation] table (allowed: one of them)"))
+        if s.continuation is not None:
+            errs += _continuation_problems(s.continuation)
     if isinstance(s, DesignScenario):
         for key in ("newton_rtol", "newton_max_iter"):
             if getattr(s.solver, key) is not None:
