@@ -44,6 +44,8 @@ _BACKEND_HELP = {
                "taichi; with --restart the results file's)",
     "info": "also initialise this backend (taichi, warp or a spec such as warp:cpu) and report its version",
     "inverse": "taichi or warp, or a spec such as taichi:cpu, of every forward solve (default: warp)",
+    "probe": "taichi or warp, or a spec such as warp:cpu, of the local phi solves (default: the results file's "
+             "backend, on the cpu)",
 }
 
 
@@ -127,6 +129,17 @@ def _parser():
                                                  "(the material pattern on the flat sheet, when a field varies); "
                                                  "default the scenario's output.figures")
     _common(p)
+    p = sub.add_parser("probe", help="phi, J, mu and the displacement at surface points (u, v) of a gel output",
+                       description="phi at each point by the point law's local solve from the stored deformation "
+                                   "and mu there (FORMULATION F5; docs/scenarios.md, 'Point values')")
+    p.add_argument("results", help="results file (HDF5) of a gel_transient run")
+    p.add_argument("--at", type=_uv_pair, action="append", required=True, metavar="U,V",
+                   help="a surface parameter point (repeat for several)")
+    when = p.add_mutually_exclusive_group()
+    when.add_argument("--output", type=int, default=-1, help="index of the stored output (default -1: the last)")
+    when.add_argument("--time", type=float, default=None, help="time of a stored output [s]")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    _common(p, "probe")
     p = sub.add_parser("check", help="validate a scenario file (nothing is compiled or run)")
     p.add_argument("scenario", help="scenario file (TOML)")
     _common(p)
@@ -148,6 +161,17 @@ def _parser():
         add(p, standalone=False)
         _common(p, "inverse")
     return ap
+
+
+def _uv_pair(text):
+    """--at U,V: two numbers."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected U,V (two numbers), got {text!r}") from None
 
 
 def _err(msg):
@@ -294,6 +318,42 @@ def _cmd_figures(a):
     return EXIT_OK
 
 
+def _cmd_probe(a):
+    """gelshell probe RESULTS --at U,V ...: phi, J = 1/phi, mu and the displacement at surface
+    points of a stored gel output (io/probe.py), after checking the file's checksums."""
+    import numpy as np
+
+    from gelkernels.scenario import material_fields
+
+    with _open_verified(a.results) as r:
+        if not r.is_gel:
+            raise ValueError(f"{a.results}: probe needs a gel_transient run, this is {r.kind}")
+        k = a.output
+        if a.time is not None:
+            times = r.times
+            hit = [j for j, t in enumerate(times) if abs(t - a.time) <= 1e-9 * max(1.0, abs(t))]
+            if not hit:
+                raise ValueError(f"--time: {a.time:g} s is not a stored output (allowed: "
+                                 f"{', '.join(f'{t:g}' for t in times)})")
+            k = hit[0]
+        fields = material_fields(r.scenario) if r.scenario.get("fields") else None
+        v = r.point_values([list(p) for p in a.at], k, a.backend, a.device or "cpu", fields)
+        t = float(r.times[k])
+    rows = [{"uv": [float(u) for u in v["uv"][n]], "x": v["x"][n].tolist(), "displacement": v["displacement"][n].tolist(),
+             "mu": float(v["mu"][n]), "phi": np.asarray(v["phi"][n]).tolist(), "J": np.asarray(v["J"][n]).tolist()}
+            for n in range(len(a.at))]
+    if a.json:
+        print(json.dumps({"results": a.results, "time_s": t, "points": rows}, indent=1))
+        return EXIT_OK
+    print(f"{a.results} at t = {t:g} s (phi by the local solve at each point, J = 1/phi)")
+    print(f"{'u':>8} {'v':>8} {'ux [mm]':>12} {'uy [mm]':>12} {'uz [mm]':>12} {'mu [N mm/mol]':>14} "
+          f"{'phi':>12} {'J':>10}")
+    for p in rows:
+        print(f"{p['uv'][0]:8.4g} {p['uv'][1]:8.4g} " + " ".join(f"{c:12.5e}" for c in p["displacement"])
+              + f" {p['mu']:14.6e} {np.ravel(p['phi'])[0]:12.8f} {np.ravel(p['J'])[0]:10.6f}")
+    return EXIT_OK
+
+
 def _cmd_check(a):
     from gelkernels.scenario import load_scenario
 
@@ -386,7 +446,7 @@ def _one_line(exc):
 
 
 _COMMANDS = {"run": _cmd_run, "design": _cmd_design, "sweep": _cmd_sweep, "export": _cmd_export, "figures": _cmd_figures,
-             "check": _cmd_check, "info": _cmd_info, "inverse": _cmd_inverse, "lcurve": _cmd_inverse}
+             "check": _cmd_check, "info": _cmd_info, "probe": _cmd_probe, "inverse": _cmd_inverse, "lcurve": _cmd_inverse}
 
 
 def _log_to_stderr(quiet):

@@ -475,7 +475,8 @@ class Results:
 
     Attributes: kind, name, scenario (dict), info (backend, device, versions, units),
     n_outputs, times (gel) or load_factors (static), completed, message, n_steps.
-    Methods: x(i), mu(i), phi(i), reactions(i), steps(), newton(), checkpoint(), surface(i)."""
+    Methods: x(i), mu(i), phi(i), reactions(i), steps(), newton(), checkpoint(), surface(i),
+    point_values(uv, i) (phi, J, mu at any surface point, io/probe.py)."""
 
     def __init__(self, path):
         self.path = os.fspath(path)
@@ -692,6 +693,14 @@ class Results:
             P = (X if mp is None else X[mp]).reshape(nu, nv, 3)
             out.append(NurbsSurface(int(m[deg][0]), int(m[deg][1]), m[ku], m[kv], P, m[w]))
         return out
+
+    def point_values(self, uv, output=-1, backend=None, device="cpu", fields=None):
+        """phi, J = 1/phi, mu and the displacement at surface parameter points uv (N, 2) of a
+        gel output, by the point law's local solve at each point (FORMULATION F5; io/probe.py
+        `point_values`, which documents the arguments and the result)."""
+        from .probe import point_values
+
+        return point_values(self, uv, output, backend, device, fields)
 
     def monitor(self):
         """(displacement [mm], support reaction [N], F6) per output of [output].monitor, or None

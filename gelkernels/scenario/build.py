@@ -27,7 +27,7 @@ def build_model(scenario, backend=None, device=None, threads=None):
     device = device or be.device
     threads = threads or be.threads
     m = _make_model(scn, backend, device, threads)
-    fields = {name: build_field(spec, f"fields.{name}") for name, spec in scn.fields.given().items()}
+    fields = material_fields(scn)
     if fields:
         m.set_material_fields(fields)
     multi = is_multi_patch(scn)
@@ -73,6 +73,14 @@ def build_model(scenario, backend=None, device=None, threads=None):
             m.add_pressure(pr.value, elements=_pressure_elements(m, pr),
                            history=None if pr.history is None else (pr.history.times, pr.history.values))
     return m
+
+
+def material_fields(scenario):
+    """{field name: model.fields.Field} of a scenario's [fields] tables (a scenario, its dict as
+    a results file stores it, or a path); {} without fields (docs/scenarios.md, "Material
+    fields")."""
+    scn = load_scenario(scenario)
+    return {name: build_field(spec, f"fields.{name}") for name, spec in scn.fields.given().items()}
 
 
 def _make_model(scn, backend, device, threads):
