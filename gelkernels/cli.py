@@ -7,6 +7,7 @@
     gelshell figures RESULTS [--out DIR] [--kinds profiles,shape,force_displacement] [--quiet]
     gelshell check SCENARIO            (validate only)
     gelshell info [RESULTS] [--backend B]  (backends, devices, versions; a run's state, backend, commit)
+    gelshell probe RESULTS --at U,V [--at ...] [--time T | --output K] [--json]  (phi, J, mu at surface points)
     gelshell inverse|lcurve SCENARIO --var ... (the inverse driver, gelkernels.inverse)
     gelshell --version
 

@@ -153,7 +153,7 @@ def _subparsers():
 
 def test_every_option_has_help_and_no_meaningless_default():
     ap, subs = _subparsers()
-    assert set(subs) == {"run", "design", "sweep", "export", "figures", "check", "info", "inverse", "lcurve"}
+    assert set(subs) == {"run", "design", "sweep", "export", "figures", "check", "info", "inverse", "lcurve", "probe"}
     for name, p in subs.items():
         for act in p._actions:
             if act.dest == "help":
