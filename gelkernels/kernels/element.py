@@ -7,9 +7,11 @@ and dry) once, packed in the rows of layout PF_*.  Strain variables q = (a11, a2
 b22, b12); their first variations for control point A form the 6x3 matrix D_A
 (`node_variation`); the tangent block of a pair (A, B) is D_A^T Psi_qq D_B + sum_p Psi_q[p]
 d2 q_p/du_A du_B (`pair_tangent`, docs/kernels.md).  Contributions go by atomic add straight into
-the fixed CSR pattern (row pointer per dof, neighbour slot per element node pair).
+the fixed CSR pattern (row pointer per dof, neighbour slot per element node pair).  The internal
+tangent is symmetric (K_BA = K_AB^T), so the element kernels evaluate `pair_tangent` for the
+pairs b >= a only and add its transpose for (b, a) (`add_block`).
 """
-from .lang import (NL, cross, dot, f64, framemat, func, layprm, length, mat33, mat43, mat53, mat63, nd2, nd3, nd4,
+from .lang import (NL, atomic_add, cross, dot, f64, framemat, func, layprm, length, mat33, mat43, mat53, mat63, nd2, nd3, nd4,
                    ni1, ni2, ni3, outer, qmat, transpose, vec3, vec4, vec6)
 from .layout import GRAD, HESS, NPRM, PF_A, PF_AH, PF_B, PF_BH, PF_N, PF_S, Q_B
 
@@ -144,6 +146,15 @@ def node_variation(pf: framemat, dR: nd4, ddR: nd4, e: int, g: int, a: int) -> m
 def dof_slot(rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, i: int, blk: int) -> int:
     """CSR data index of (row blk*A+i, column blk*B) for the node pair (a, b) of element e."""
     return rowptr[blk * conn[e, a] + i] + blk * kpos[e, a, b]
+
+
+@func
+def add_block(K: nd1, rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, blk: int, Kab: mat33):
+    """Add the 3x3 displacement block Kab into the rows of node a, columns of node b (block size blk)."""
+    for i in range(3):
+        s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, blk)
+        for j in range(3):
+            atomic_add(K, s0 + j, Kab[i, j])
 
 
 @func

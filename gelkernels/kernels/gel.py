@@ -11,11 +11,11 @@ M^ab = sum_l D_l t_l (1 - phi_l) a^ab / (Omega_l R theta phi_l) on the dry mid-s
 dphi/dq = -H^-1 Psi_phiq.  Material parameters are per quadrature point and layer; the phi
 arrays hold the layers of point (e, g) at columns g * NL + l.
 """
-from .lang import (NL, atomic_add, f64, func, grid, kernel, lay3, lay6, laymat, layprm, layvec, mat25, nd1, nd2, nd3, nd4,
-                   ni1, ni2, ni3, prmvec, qmat, transpose, vec3, vec6)
+from .lang import (NL, atomic_add, f64, func, grid, kernel, lay3, lay6, laymat, layprm, layvec, mat25, mat33, mat43,
+                   mat63, nd1, nd2, nd3, nd4, ni1, ni2, ni3, prmvec, qmat, transpose, vec3, vec6)
 from .local_solve import integrate_frame, ldl, ldl_forward, ldl_solve, solve_phi_frame
 from .layout import GRAD, HESS, PF_A, PF_S, PRM_DIFF, PRM_OMEGA, PRM_RT, PRM_TD, Q_PHI
-from .element import (bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
+from .element import (add_block, bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
                       pf_vec, point_frame, point_material, strain_gradient)
 from .thickness import layer_params
 
@@ -157,6 +157,43 @@ def layer_storage(mp: layprm, phi: layvec, phin: layvec) -> lay3:
     return out
 
 
+@func
+def node_coupling(P: qmat, DA: mat63, Na: f64, ga: vec3, c1: layvec, mobs: lay3, fl: mat25, dphi_dmu: layvec,
+                  dphi_dq: lay6) -> mat43:
+    """Node A's share of the coupling blocks (F5-F7, F5.1): with r_l = d(residual_mu,A)/d phi_l
+    (storage and mobility) and d(residual_x,A)/d phi_l = D_A^T Psi_qphi_l, rows 0-1 the 6-vector
+    u_A = sum_l r_l dphi_l/dq + d(residual_mu,A)/d(a11, a22, a12) (K_mu x of (A, B) = D_B^T u_A),
+    row 2 x_A = sum_l D_A^T Psi_qphi_l dphi_l/dmu (K_x mu of (A, B) = x_A N_B) and row 3
+    (s_A = sum_l r_l dphi_l/dmu, 0, 0) (K_mu mu of (A, B) = s_A N_B + the mobility block)."""
+    u = vec6(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    xa = vec3(0.0, 0.0, 0.0)
+    sa = 0.0
+    for k in range(3):
+        u[k] = ga[0] * fl[0, 1 + k] + ga[1] * fl[1, 1 + k]
+    for l in range(NL):
+        r = Na * c1[l] + ga[0] * (mobs[l, 2] * fl[0, 4]) + ga[1] * (mobs[l, 2] * fl[1, 4])
+        xa += (transpose(DA) @ phi_column(P, l)) * dphi_dmu[l]
+        sa += r * dphi_dmu[l]
+        for p in range(6):
+            u[p] += r * dphi_dq[l, p]
+    return mat43(u[0], u[1], u[2], u[3], u[4], u[5], xa[0], xa[1], xa[2], sa, 0.0, 0.0)
+
+
+@func
+def add_gel_block(K: nd1, rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, w: f64, Kab: mat33,
+                  DB: mat63, CA: mat43, Nb: f64, mob: f64):
+    """Add the 4x4 block of the pair (a, b), weight w: K_xx = Kab (weighted), K_x mu = w x_A N_B,
+    K_mu x = w D_B^T u_A, K_mu mu = w s_A N_B + mob (weighted; CA = node_coupling of a)."""
+    add_block(K, rowptr, kpos, conn, e, a, b, BLK, Kab)
+    for i in range(3):
+        atomic_add(K, dof_slot(rowptr, kpos, conn, e, a, b, i, BLK) + 3, w * CA[2, i] * Nb)
+    mux = transpose(DB) @ vec6(CA[0, 0], CA[0, 1], CA[0, 2], CA[1, 0], CA[1, 1], CA[1, 2])
+    s3 = dof_slot(rowptr, kpos, conn, e, a, b, 3, BLK)
+    for j in range(3):
+        atomic_add(K, s3 + j, w * mux[j])
+    atomic_add(K, s3 + 3, w * CA[3, 0] * Nb + mob)
+
+
 @kernel
 def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2, ref: nd3,
                  phi_n: nd2, phi_it: nd2, status: nd2, prm: nd3, sq: nd2, lam0: f64,
@@ -213,46 +250,17 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
                 if want_K != 0:
                     SA = hessian_times(Pc, DA)
                     FA = node_frame(pf, Hr, P, dR, ddR, e, g, a)
-                    # d(residual_x,A)/d phi_l = D_A^T Psi_qphi_l (rows l)
-                    qphiA = lay3()
-                    # d(residual_mu,A)/d phi_l (storage and mobility) and d/d(a11, a22, a12)
-                    rphi = layvec()
-                    for l in range(NL):
-                        ql = transpose(DA) @ phi_column(P, l)
-                        for i in range(3):
-                            qphiA[l, i] = ql[i]
-                        f0 = mobs[l, 2] * fl[0, 4]
-                        f1 = mobs[l, 2] * fl[1, 4]
-                        rphi[l] = Na * c1[l] + ga[0] * f0 + ga[1] * f1
-                    ra_q = vec3(0.0, 0.0, 0.0)
-                    for k in range(3):
-                        ra_q[k] = ga[0] * fl[0, 1 + k] + ga[1] * fl[1, 1 + k]
-                    for b in range(conn.shape[1]):
+                    CA = node_coupling(P, DA, Na, ga, c1, mobs, fl, dphi_dmu, dphi_dq)
+                    for b in range(a, conn.shape[1]):            # the pair (b, a) with it
                         DB = node_variation(pf, dR, ddR, e, g, b)
                         FB = node_frame(pf, Hr, P, dR, ddR, e, g, b)
-                        Kab = pair_tangent(SA, DB, FA, FB, P, pf, Hr)
                         Nb = Rb[e, g, b]
-                        xmu = vec3(0.0, 0.0, 0.0)                     # K_x mu
-                        mux = vec3(0.0, 0.0, 0.0)                     # K_mu x
-                        mumu = 0.0
-                        for l in range(NL):
-                            dphi_dxB = transpose(DB) @ vec6(dphi_dq[l, 0], dphi_dq[l, 1], dphi_dq[l, 2],
-                                                            dphi_dq[l, 3], dphi_dq[l, 4], dphi_dq[l, 5])
-                            xmu += vec3(qphiA[l, 0], qphiA[l, 1], qphiA[l, 2]) * dphi_dmu[l] * Nb
-                            mux += rphi[l] * dphi_dxB
-                            mumu += rphi[l] * dphi_dmu[l] * Nb
-                        for j in range(3):
-                            for k in range(3):
-                                mux[j] += ra_q[k] * DB[k, j]
-                        gb0 = dR[e, g, b, 0]
-                        gb1 = dR[e, g, b, 1]
-                        mumu += m_pt * (ga[0] * (ainv[0] * gb0 + ainv[2] * gb1) + ga[1] * (ainv[2] * gb0 + ainv[1] * gb1))
-                        for i in range(3):
-                            s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, BLK)
-                            for j in range(3):
-                                atomic_add(K, s0 + j, w * Kab[i, j])
-                            atomic_add(K, s0 + 3, w * xmu[i])
-                        s3 = dof_slot(rowptr, kpos, conn, e, a, b, 3, BLK)
-                        for j in range(3):
-                            atomic_add(K, s3 + j, w * mux[j])
-                        atomic_add(K, s3 + 3, w * mumu)
+                        gb = vec3(dR[e, g, b, 0], dR[e, g, b, 1], 0.0)
+                        Kab = w * pair_tangent(SA, DB, FA, FB, P, pf, Hr)
+                        # the mobility block ga . M gb of K_mu mu, symmetric in (a, b)
+                        mob = w * m_pt * (ga[0] * (ainv[0] * gb[0] + ainv[2] * gb[1])
+                                          + ga[1] * (ainv[2] * gb[0] + ainv[1] * gb[1]))
+                        add_gel_block(K, rowptr, kpos, conn, e, a, b, w, Kab, DB, CA, Nb, mob)
+                        if b > a:
+                            CB = node_coupling(P, DB, Nb, gb, c1, mobs, fl, dphi_dmu, dphi_dq)
+                            add_gel_block(K, rowptr, kpos, conn, e, b, a, w, transpose(Kab), DA, CB, Na, mob)

@@ -1,15 +1,16 @@
 """Kirchhoff-Love shell element: residual and tangent at one quadrature point (FORMULATION F2,
 F4, F6); backend-neutral kernel source (gelkernels/kernels/lang.py).
 
-One thread per (element, quadrature point).  Strain variables q = (a11, a22, a12, b11, b22, b12);
-their first variations for control point A form the 6x3 matrix D_A (element.node_variation);
-the tangent block of a pair (A, B) is D_A^T Psi_qq D_B + sum_p Psi_q[p] d2 q_p/du_A du_B
-(element.pair_tangent, docs/kernels.md).  Contributions go by atomic add straight into the fixed
-CSR pattern (row pointer per dof, neighbour slot per element node pair).  The material
-parameters are per quadrature point and layer (prm[e, g, l * NPRM + PRM_*]); phi is fixed per
-point and layer (phi[e, g * NL + l]).
+One thread per element, its quadrature points in order.  Strain variables q = (a11, a22, a12,
+b11, b22, b12); their first variations for control point A form the 6x3 matrix D_A
+(element.node_variation); the tangent block of a pair (A, B) is D_A^T Psi_qq D_B + sum_p Psi_q[p]
+d2 q_p/du_A du_B (element.pair_tangent, docs/kernels.md), evaluated for b >= a and added
+transposed for (b, a).  Contributions go by atomic add straight into the fixed CSR pattern (row
+pointer per dof, neighbour slot per element node pair).  The material parameters are per
+quadrature point and layer (prm[e, g, l * NPRM + PRM_*]); phi is fixed per point and layer
+(phi[e, g * NL + l]).
 """
-from .element import (bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
+from .element import (add_block, bending_resultant, hessian_times, node_frame, node_variation, pair_tangent,
                       point_frame, point_material, strain_gradient)
 from .lang import atomic_add, f64, grid, kernel, nd1, nd2, nd3, nd4, ni1, ni2, ni3, transpose
 from .layout import PF_S
@@ -37,11 +38,10 @@ def assemble_shell(x: nd2, conn: ni2, dR: nd4, ddR: nd4, wq: nd2, ref: nd3, phi:
                 if want_K != 0:
                     SA = hessian_times(P, DA)
                     FA = node_frame(pf, Hr, P, dR, ddR, e, g, a)
-                    for b in range(conn.shape[1]):
+                    for b in range(a, conn.shape[1]):           # K_ba = K_ab^T (element.pair_tangent)
                         DB = node_variation(pf, dR, ddR, e, g, b)
                         FB = node_frame(pf, Hr, P, dR, ddR, e, g, b)
-                        Kab = pair_tangent(SA, DB, FA, FB, P, pf, Hr)
-                        for i in range(3):
-                            s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, 3)
-                            for j in range(3):
-                                atomic_add(K, s0 + j, w * Kab[i, j])
+                        Kab = w * pair_tangent(SA, DB, FA, FB, P, pf, Hr)
+                        add_block(K, rowptr, kpos, conn, e, a, b, 3, Kab)
+                        if b > a:
+                            add_block(K, rowptr, kpos, conn, e, b, a, 3, transpose(Kab))

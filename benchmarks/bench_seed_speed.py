@@ -1,0 +1,186 @@
+"""Seed example 9.1 on the CPU backends: the gel assembly and the whole `gelshell run` (issue 17 item 4).
+
+Two measurements per source tree (--trees label=path ...; default: this checkout), so that a
+before/after comparison runs side by side in one invocation on the same machine and load:
+
+* assembly: the coupled gel assembly (GelAssembler.assemble) of the seed 9.1 model
+  (examples/scenarios/seed_9_1.toml: 10 x 20 quadratic elements, 9 Gauss points, 5 thickness
+  points) at a fixed state with a non-trivial local solve: the control points moved out of plane
+  (standard deviation 0.02 of an element, seed 0) and mu falling linearly across the sheet from
+  mu_i to mu_bar(600 s); the phi history and warm start are reset to phi0 before every call, so
+  every call does the same work.  Per backend (taichi:cpu on all cores, warp:cpu) in its own
+  subprocess with warm kernel caches: the process CPU time (all threads) and the wall time per
+  call, medians of --repeats calls after two warm-up calls, with the tangent (want_K) and
+  without, for the deterministic schedule (one launch per colour) and the atomic one.
+* seed: `gelshell run examples/scenarios/seed_9_1.toml --quiet --overwrite` as a user types it
+  (figures included) in a subprocess, after one warm-up run that fills the kernel caches: the
+  child's wall time and CPU time (user + system, all threads), median of --seed-repeats runs.
+
+The trees are measured alternately (tree A, tree B, tree A, ...) so that a change of the load
+hits both.  The load average and the CPU time the rest of the machine used meanwhile
+(`cpu_monitor.other_cpu_s`) are recorded: on the shared 2-core VM, compare CPU times.
+
+    python benchmarks/bench_seed_speed.py --trees before=/tmp/base after=.
+
+Writes benchmarks/results/seed_speed<tag>_<hostname>.json.
+"""
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _common import REPO, cpu_monitor, header, write_results
+
+SCENARIO = REPO / "examples" / "scenarios" / "seed_9_1.toml"
+BACKENDS = ("taichi", "warp")
+FIRST_CALL, N_CALLS = 100, 20   # the assembly calls of a seed 9.1 run replayed (steps 20-25)
+
+
+class _Captured(Exception):
+    """Raised by the capturing assembler once it has recorded its calls."""
+
+
+def capture(backend, first, count):
+    """The inputs of GelAssembler.assemble calls first .. first + count - 1 of a seed 9.1 run
+    (x, mu, dt, phi history, phi warm start), recorded in process; the run stops there."""
+    from gelkernels.model.assembly import GelAssembler
+    from gelkernels.scenario.run import run
+
+    calls, original = [], GelAssembler.assemble
+
+    def recording(self, x, mu, dt, want_K=True):
+        n = recording.n
+        recording.n += 1
+        if n >= first:
+            calls.append((np.array(x), np.array(mu), float(dt), self.backend.numpy(self._phi_n).copy(),
+                          self.backend.numpy(self._phi).copy()))
+            if len(calls) == count:
+                raise _Captured
+        return original(self, x, mu, dt, want_K)
+
+    recording.n = 0
+    GelAssembler.assemble = recording
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            run(str(SCENARIO), backend=backend, device="cpu", results=os.path.join(tmp, "r.h5"), quiet=True,
+                figures=False, export=False)
+    except _Captured:
+        pass
+    finally:
+        GelAssembler.assemble = original
+    return calls
+
+
+def worker(backend, repeats, out):
+    """Time GelAssembler.assemble on recorded seed 9.1 states (this process's gelkernels) into `out`."""
+    from gelkernels.model.assembly import schedule
+    from gelkernels.scenario.build import build_model
+
+    calls = capture(backend, FIRST_CALL, N_CALLS)
+    m = build_model(str(SCENARIO), backend=backend, device="cpu")
+    asm = m.assembler
+    res = {"gelkernels": str(Path(sys.modules["gelkernels"].__file__).parents[1])}
+    for mode in ("deterministic", "atomic"):
+        asm.launches = schedule(m.backend, m.disc.conn, m.disc.n_nodes, mode)
+        for want_K in (True, False):
+            cpu, wall = [], []
+            for rep in range(repeats + 1):
+                c, w = 0.0, 0.0
+                for x, mu, dt, phi_n, phi in calls:
+                    asm.set_history(phi_n.reshape(asm.phi_shape), phi.reshape(asm.phi_shape))
+                    c0, w0 = time.process_time(), time.perf_counter()
+                    asm.assemble(x, mu, dt, want_K)
+                    c += time.process_time() - c0
+                    w += time.perf_counter() - w0
+                if rep > 0:                               # the first pass warms up
+                    cpu.append(c / len(calls))
+                    wall.append(w / len(calls))
+            res[f"{mode}_{'tangent' if want_K else 'residual'}"] = {
+                "cpu_ms": 1e3 * statistics.median(cpu), "wall_ms": 1e3 * statistics.median(wall),
+                "cpu_ms_all": [round(1e3 * c, 3) for c in cpu]}
+    Path(out).write_text(json.dumps(res))
+
+
+def _env(tree):
+    env = dict(os.environ, PYTHONPATH=str(tree), GELSHELL_TAICHI_LOG="error")
+    env.pop("GELSHELL_ASSEMBLY", None)
+    return env
+
+
+def assembly(tree, backend, repeats):
+    """One worker subprocess of `tree` for `backend`; its JSON record."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "r.json")
+        subprocess.run([sys.executable, __file__, "--worker", backend, "--repeats", str(repeats), "--out", out],
+                       env=_env(tree), check=True, cwd=REPO / "benchmarks")
+        return json.loads(Path(out).read_text())
+
+
+def children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def seed_run(tree, backend, tmp):
+    """`gelshell run` of seed 9.1 from `tree`: (wall s, CPU s of the child)."""
+    c0, w0 = children_cpu(), time.perf_counter()
+    subprocess.run([sys.executable, "-m", "gelkernels.cli", "run", str(SCENARIO), "--quiet", "--overwrite",
+                    "--backend", backend, "--results", os.path.join(tmp, "r.h5")],
+                   env=_env(tree), check=True, cwd=tmp, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - w0, children_cpu() - c0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--trees", nargs="+", default=[f"this={REPO}"], help="label=path of a source tree")
+    ap.add_argument("--backends", nargs="+", default=list(BACKENDS))
+    ap.add_argument("--repeats", type=int, default=5, help="timed passes over the recorded calls")
+    ap.add_argument("--seed-repeats", type=int, default=3, help="timed gelshell runs per tree and backend")
+    ap.add_argument("--skip-seed", action="store_true")
+    ap.add_argument("--tag", default="")
+    ap.add_argument("--worker")
+    ap.add_argument("--out")
+    a = ap.parse_args()
+    if a.worker:
+        return worker(a.worker, a.repeats, a.out)
+    trees = dict(t.split("=", 1) for t in a.trees)
+    trees = {k: str(Path(v).resolve()) for k, v in trees.items()}
+    monitor, results = {}, {k: {b: {} for b in a.backends} for k in trees}
+    with cpu_monitor(monitor):
+        for b in a.backends:
+            for label, tree in trees.items():
+                results[label][b]["assembly"] = r = assembly(tree, b, a.repeats)
+                print(f"{label} {b}: assembly with tangent {r['deterministic_tangent']['cpu_ms']:.2f} ms CPU "
+                      f"(atomic {r['atomic_tangent']['cpu_ms']:.2f}), residual only "
+                      f"{r['deterministic_residual']['cpu_ms']:.2f} ms", flush=True)
+            if a.skip_seed:
+                continue
+            with tempfile.TemporaryDirectory() as tmp:
+                for label, tree in trees.items():
+                    seed_run(tree, b, tmp)                       # warm the kernel caches
+                runs = {label: [] for label in trees}
+                for _ in range(a.seed_repeats):
+                    for label, tree in trees.items():
+                        runs[label].append(seed_run(tree, b, tmp))
+            for label in trees:
+                w = [r[0] for r in runs[label]]
+                c = [r[1] for r in runs[label]]
+                results[label][b]["seed"] = {"wall_s": statistics.median(w), "cpu_s": statistics.median(c),
+                                             "wall_s_all": w, "cpu_s_all": c}
+                print(f"{label} {b}: gelshell run seed 9.1 wall {statistics.median(w):.2f} s, "
+                      f"CPU {statistics.median(c):.2f} s", flush=True)
+    payload = header(benchmark="seed_speed", trees=trees, problem=str(SCENARIO.relative_to(REPO)),
+                     repeats=a.repeats, seed_repeats=a.seed_repeats, results=results, cpu_monitor=monitor)
+    print("written", write_results("seed_speed" + a.tag, payload))
+
+
+if __name__ == "__main__":
+    main()
