@@ -60,7 +60,8 @@ class DirectSolver:
         self.stats = {"solves": 0, "blocks": 1}
         self._pattern = None      # (indptr, indices, permutation or None, chunk bounds)
         self._pool = None
-        self.last_pivots = None   # PivotInfo of the last factorisation
+        self._lus = None          # SuperLU objects of the last factorisation, one per block
+        self._last_pivots = None
 
     def solve(self, K, b, near_nullspace=None):
         K = sp.csr_matrix(K)
@@ -70,6 +71,7 @@ class DirectSolver:
         d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))   # zero blocks (multipliers) unscaled
         self.stats["solves"] += 1
         perm, bounds = self._blocks(K)
+        self._lus = self._last_pivots = None           # the last factors go before the next ones come
         dc = d if np.ndim(b) == 1 else d[:, None]           # one or several right-hand sides
         rhs = dc * b
         if perm is not None:
@@ -87,13 +89,23 @@ class DirectSolver:
                 self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="superlu")
             parts = list(self._pool.map(block, zip(bounds[:-1], bounds[1:])))
         y = np.concatenate([p[0] for p in parts])
-        self.last_pivots = _combine_pivots([p[1] for p in parts])
+        self._lus = [p[1] for p in parts]
         x = dc * y
         if perm is not None:
             x[perm] = x.copy()
         if not np.all(np.isfinite(x)):
             raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
         return x
+
+    @property
+    def last_pivots(self):
+        """PivotInfo of the last factorisation, worked out from its factors on first access (the
+        diagonal of U and the permutations' parities cost as much as a tenth of a small
+        factorisation, and a Newton solve never asks for them).  The factors are kept until the
+        next solve starts."""
+        if self._last_pivots is None and self._lus is not None:
+            self._last_pivots = _combine_pivots([_pivots(lu) for lu in self._lus])
+        return self._last_pivots
 
     def _blocks(self, K):
         """(permutation making the blocks contiguous or None, chunk bounds) of K's pattern."""
@@ -153,18 +165,12 @@ class PivotInfo(tuple):
 
 
 def _permutation_sign(perm):
-    """+1 or -1: the parity of a permutation (from its cycle lengths)."""
-    seen = np.zeros(perm.size, dtype=bool)
-    parity = 0
-    for i in range(perm.size):
-        if not seen[i]:
-            j, length = i, 0
-            while not seen[j]:
-                seen[j] = True
-                j = perm[j]
-                length += 1
-            parity += length - 1
-    return -1 if parity % 2 else 1
+    """+1 or -1: the parity of a permutation, (-1)^(n - number of cycles) (the cycles are the
+    connected components of the graph i -> perm[i])."""
+    n = perm.size
+    graph = sp.csr_matrix((np.ones(n), (np.arange(n), perm)), shape=(n, n))
+    cycles = csgraph.connected_components(graph, directed=True, connection="weak")[0]
+    return -1 if (n - cycles) % 2 else 1
 
 
 def _pivots(lu):
@@ -186,7 +192,7 @@ def _combine_pivots(infos):
 def _factor_solve(A, rhs, where="", pivot_threshold=0.1):
     """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, diagonal pivot threshold
     0.1, or 0 for the inertia of every factorisation), its
-    solve and its PivotInfo.  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
+    solve and the SuperLU object (its PivotInfo: `_pivots`).  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
     A^T without a format conversion and solves A x = rhs as (A^T)^T x = rhs (det and inertia of
     A^T are those of A)."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
@@ -196,7 +202,7 @@ def _factor_solve(A, rhs, where="", pivot_threshold=0.1):
     except RuntimeError as exc:
         raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
                                 f"factorised (SuperLU: {str(exc).strip()})") from exc
-    return lu.solve(rhs, trans="T"), _pivots(lu)
+    return lu.solve(rhs, trans="T"), lu
 
 
 class AMGKrylovSolver:

@@ -99,6 +99,7 @@ def point_frame(x: nd2, conn: ni2, dR: nd4, ddR: nd4, ref: nd3, wq: nd2, e: int,
         out[PF_BH, i] = dry[1, i]
     out[PF_S, 0] = mt[3, 0]
     out[PF_S, 1] = dry[2, 0]
+    out[PF_S, 2] = 1.0 / mt[3, 0]
     return out
 
 
@@ -122,7 +123,7 @@ def point_material(prm: nd3, e: int, g: int) -> layprm:
 def node_variation(pf: framemat, dR: nd4, ddR: nd4, e: int, g: int, a: int) -> mat63:
     """D_A: rows d(a11, a22, a12, b11, b22, b12)/d(u_A) (paper Eqs. 13-14)."""
     n = pf_vec(pf, PF_N)
-    jac = pf[PF_S, 0]
+    ij = pf[PF_S, 2]
     bq = pf_vec(pf, PF_B)
     N1 = dR[e, g, a, 0]
     N2 = dR[e, g, a, 1]
@@ -136,7 +137,7 @@ def node_variation(pf: framemat, dR: nd4, ddR: nd4, e: int, g: int, a: int) -> m
         D[2, i] = N1 * a2[i] + N2 * a1[i]
     for p in range(3):
         h = pf_vec(pf, 2 + p)
-        t = cross(h - bq[p] * n, v) / jac
+        t = cross(h - bq[p] * n, v) * ij
         for i in range(3):
             D[Q_B + p, i] = ddR[e, g, a, p] * n[i] + t[i]
     return D
@@ -174,10 +175,9 @@ def node_frame(pf: framemat, Hr: vec4, P: qmat, dR: nd4, ddR: nd4, e: int, g: in
     N1 = dR[e, g, a, 0]
     N2 = dR[e, g, a, 1]
     n = pf_vec(pf, PF_N)
-    jac = pf[PF_S, 0]
     v = N2 * pf_vec(pf, 0) - N1 * pf_vec(pf, 1)
     nv = cross(n, v)
-    hv = cross(vec3(Hr[0], Hr[1], Hr[2]), v) / jac
+    hv = cross(vec3(Hr[0], Hr[1], Hr[2]), v) * pf[PF_S, 2]
     M = P[GRAD, Q_B] * ddR[e, g, a, 0] + P[GRAD, Q_B + 1] * ddR[e, g, a, 1] + P[GRAD, Q_B + 2] * ddR[e, g, a, 2]
     return mat43(v[0], v[1], v[2], nv[0], nv[1], nv[2], hv[0], hv[1], hv[2], M, N1, N2)
 
@@ -189,15 +189,18 @@ def frame_row(F: mat43, r: int) -> vec3:
 
 
 @func
-def pair_tangent(SA: mat63, DB: mat63, FA: mat43, FB: mat43, P: qmat, pf: framemat, Hr: vec4) -> mat33:
+def normal_variation(pf: framemat, F: mat43) -> mat33:
+    """dn_A = P T_A / j with P = I - n n^T, T_A = skew(v_A) (F the node frame): n^T T_A = (n x v_A)^T,
+    so dn_A = (T_A - n (n x v_A)^T) / j."""
+    return (skew(frame_row(F, 0)) - outer(pf_vec(pf, PF_N), frame_row(F, 1))) * pf[PF_S, 2]
+
+
+@func
+def pair_tangent(SA: mat63, DB: mat63, FA: mat43, FB: mat43, dnA: mat33, dnB: mat33, P: qmat, pf: framemat,
+                 Hr: vec4) -> mat33:
     """Mechanical tangent block (A, B): D_A^T Psi_qq D_B (SA = Psi_qq D_A) plus the second
-    variations of a and b weighted by Psi_q (docs/kernels.md)."""
-    n = pf_vec(pf, PF_N)
-    jac = pf[PF_S, 0]
-    Pn = eye3() - outer(n, n)
-    TA = skew(frame_row(FA, 0))
-    dnA = Pn @ TA / jac
-    dnB = Pn @ skew(frame_row(FB, 0)) / jac
+    variations of a and b weighted by Psi_q (docs/kernels.md); dnA, dnB the nodes'
+    normal_variation."""
     Ma = FA[3, 0]
     N1a = FA[3, 1]
     N2a = FA[3, 2]
@@ -209,8 +212,8 @@ def pair_tangent(SA: mat63, DB: mat63, FA: mat43, FB: mat43, P: qmat, pf: framem
     Ht = vec3(Hr[0], Hr[1], Hr[2])
     Kab = transpose(SA) @ DB
     Kab += smem * eye3() + Ma * dnB + Mb * transpose(dnA)
-    Kab += (-cab * skew(Ht) - Hr[3] * (transpose(TA) @ dnB)
-            - outer(frame_row(FA, 1), frame_row(FB, 2)) - outer(frame_row(FA, 2), frame_row(FB, 1))) / jac
+    Kab += (-cab * skew(Ht) - Hr[3] * (transpose(skew(frame_row(FA, 0))) @ dnB)
+            - outer(frame_row(FA, 1), frame_row(FB, 2)) - outer(frame_row(FA, 2), frame_row(FB, 1))) * pf[PF_S, 2]
     return Kab
 
 

@@ -15,8 +15,8 @@ from .lang import (NL, atomic_add, f64, func, grid, kernel, lay3, lay6, laymat, 
                    mat63, nd1, nd2, nd3, nd4, ni1, ni2, ni3, prmvec, qmat, transpose, vec3, vec6)
 from .local_solve import integrate_frame, ldl, ldl_forward, ldl_solve, solve_phi_frame
 from .layout import GRAD, HESS, PF_A, PF_S, PRM_DIFF, PRM_OMEGA, PRM_RT, PRM_TD, Q_PHI
-from .element import (add_block, bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
-                      pf_vec, point_frame, point_material, strain_gradient)
+from .element import (add_block, bending_resultant, dof_slot, hessian_times, node_frame, node_variation,
+                      normal_variation, pair_tangent, pf_vec, point_frame, point_material, strain_gradient)
 from .thickness import layer_params
 
 BLK = 4
@@ -250,13 +250,15 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
                 if want_K != 0:
                     SA = hessian_times(Pc, DA)
                     FA = node_frame(pf, Hr, P, dR, ddR, e, g, a)
+                    dnA = normal_variation(pf, FA)
                     CA = node_coupling(P, DA, Na, ga, c1, mobs, fl, dphi_dmu, dphi_dq)
                     for b in range(a, conn.shape[1]):            # the pair (b, a) with it
                         DB = node_variation(pf, dR, ddR, e, g, b)
                         FB = node_frame(pf, Hr, P, dR, ddR, e, g, b)
+                        dnB = normal_variation(pf, FB)
                         Nb = Rb[e, g, b]
                         gb = vec3(dR[e, g, b, 0], dR[e, g, b, 1], 0.0)
-                        Kab = w * pair_tangent(SA, DB, FA, FB, P, pf, Hr)
+                        Kab = w * pair_tangent(SA, DB, FA, FB, dnA, dnB, P, pf, Hr)
                         # the mobility block ga . M gb of K_mu mu, symmetric in (a, b)
                         mob = w * m_pt * (ga[0] * (ainv[0] * gb[0] + ainv[2] * gb[1])
                                           + ga[1] * (ainv[2] * gb[0] + ainv[1] * gb[1]))

@@ -26,7 +26,7 @@ function and whose rows HESS + i hold row i of its Hessian.
 * the point frame of a quadrature point (element.point_frame, a NPF x 3 matrix): rows 0..4 the
   current a_1, a_2, a_1,1, a_2,2, a_1,2; PF_N the unit normal; PF_A the metric (a11, a22, a12);
   PF_B the curvature (b11, b22, b12); PF_AH, PF_BH the dry reference metric and curvature;
-  PF_S (|a_1 x a_2|, dry area weight w, 0);
+  PF_S (j = |a_1 x a_2|, dry area weight w, 1/j);
 * the thickness geometry of a laminate's layer l (thickness.layer_geometry, a L x NLG matrix):
   LG_TSW its swollen thickness t_l lambda_l, LG_DT, LG_DDT the first two phi_l-derivatives of
   it, LG_ZC the current position z of its centre, LG_ZETA the dry position zeta of its centre,

@@ -10,8 +10,8 @@ pointer per dof, neighbour slot per element node pair).  The material parameters
 quadrature point and layer (prm[e, g, l * NPRM + PRM_*]); phi is fixed per point and layer
 (phi[e, g * NL + l]).
 """
-from .element import (add_block, bending_resultant, hessian_times, node_frame, node_variation, pair_tangent,
-                      point_frame, point_material, strain_gradient)
+from .element import (add_block, bending_resultant, hessian_times, node_frame, node_variation, normal_variation,
+                      pair_tangent, point_frame, point_material, strain_gradient)
 from .lang import atomic_add, f64, grid, kernel, nd1, nd2, nd3, nd4, ni1, ni2, ni3, transpose
 from .layout import PF_S
 from .gel import history_phi
@@ -38,10 +38,12 @@ def assemble_shell(x: nd2, conn: ni2, dR: nd4, ddR: nd4, wq: nd2, ref: nd3, phi:
                 if want_K != 0:
                     SA = hessian_times(P, DA)
                     FA = node_frame(pf, Hr, P, dR, ddR, e, g, a)
+                    dnA = normal_variation(pf, FA)
                     for b in range(a, conn.shape[1]):           # K_ba = K_ab^T (element.pair_tangent)
                         DB = node_variation(pf, dR, ddR, e, g, b)
                         FB = node_frame(pf, Hr, P, dR, ddR, e, g, b)
-                        Kab = w * pair_tangent(SA, DB, FA, FB, P, pf, Hr)
+                        dnB = normal_variation(pf, FB)
+                        Kab = w * pair_tangent(SA, DB, FA, FB, dnA, dnB, P, pf, Hr)
                         add_block(K, rowptr, kpos, conn, e, a, b, 3, Kab)
                         if b > a:
                             add_block(K, rowptr, kpos, conn, e, b, a, 3, transpose(Kab))
