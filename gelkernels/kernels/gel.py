@@ -1,15 +1,17 @@
 """Coupled gel shell element (FORMULATION F5-F7, F5.1): unknowns (x, y, z, mu) per control point;
 backend-neutral kernel source (gelkernels/kernels/lang.py).
 
-One thread per (element, quadrature point): the local solve gives the layers' phi(q, mu); the
+One thread per element, its quadrature points in order: the local solve gives the layers' phi(q, mu); the
 mechanical part is the shell element with the condensed Hessian
 Psi_qq - Psi_qphi H^-1 Psi_phiq, H = Psi_phiphi - mu diag(C_l'') (L x L, LDL^T; one layer:
 Psi_qq - Psi_qphi Psi_phiq / omega_phiphi); the chemical part is the backward-Euler balance
 multiplied by dt, (C(phi) - C(phi_n)) plus dt times the diffusion with the mobility
 M^ab = sum_l D_l t_l (1 - phi_l) a^ab / (Omega_l R theta phi_l) on the dry mid-surface
 (C = sum_l C_l).  Both coupling blocks follow from dphi/dmu = H^-1 C' and
-dphi/dq = -H^-1 Psi_phiq.  Material parameters are per quadrature point and layer; the phi
-arrays hold the layers of point (e, g) at columns g * NL + l.
+dphi/dq = -H^-1 Psi_phiq.  The pair loop runs over b >= a: the displacement block is symmetric
+(element.pair_tangent, added transposed for (b, a)), and each node's share of the coupling blocks
+(node_coupling) gives both the (a, b) and the (b, a) block.  Material parameters are per
+quadrature point and layer; the phi arrays hold the layers of point (e, g) at columns g * NL + l.
 """
 from .lang import (NL, atomic_add, f64, func, grid, kernel, lay3, lay6, laymat, layprm, layvec, mat25, mat33, mat43,
                    mat63, nd1, nd2, nd3, nd4, ni1, ni2, ni3, prmvec, qmat, transpose, vec3, vec6)
