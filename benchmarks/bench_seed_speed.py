@@ -5,19 +5,18 @@ before/after comparison runs side by side in one invocation on the same machine 
 
 * assembly: the coupled gel assembly (GelAssembler.assemble) of the seed 9.1 model
   (examples/scenarios/seed_9_1.toml: 10 x 20 quadratic elements, 9 Gauss points, 5 thickness
-  points) at a fixed state with a non-trivial local solve: the control points moved out of plane
-  (standard deviation 0.02 of an element, seed 0) and mu falling linearly across the sheet from
-  mu_i to mu_bar(600 s); the phi history and warm start are reset to phi0 before every call, so
-  every call does the same work.  Per backend (taichi:cpu on all cores, warp:cpu) in its own
-  subprocess with warm kernel caches: the process CPU time (all threads) and the wall time per
-  call, medians of --repeats calls after two warm-up calls, with the tangent (want_K) and
-  without, for the deterministic schedule (one launch per colour) and the atomic one.
+  points) replayed on the inputs of assembly calls FIRST_CALL .. FIRST_CALL + N_CALLS - 1 of a
+  seed 9.1 run (the states, dt, phi history and phi warm start recorded in process), so the
+  local solves start where they do in the run.  Per backend (taichi:cpu on all cores, warp:cpu)
+  in its own subprocess with warm kernel caches: the process CPU time (all threads) and the wall
+  time per call, medians of --repeats passes after one warm-up pass, with the tangent (want_K)
+  and without, for the deterministic schedule (one launch per colour) and the atomic one.
 * seed: `gelshell run examples/scenarios/seed_9_1.toml --quiet --overwrite` as a user types it
   (figures included) in a subprocess, after one warm-up run that fills the kernel caches: the
   child's wall time and CPU time (user + system, all threads), median of --seed-repeats runs.
 
-The trees are measured alternately (tree A, tree B, tree A, ...) so that a change of the load
-hits both.  The load average and the CPU time the rest of the machine used meanwhile
+Per backend the trees' assembly workers run one after the other and their seed runs in turns
+(tree A, tree B, tree A, ...), so that a change of the load hits both.  The load average and the CPU time the rest of the machine used meanwhile
 (`cpu_monitor.other_cpu_s`) are recorded: on the shared 2-core VM, compare CPU times.
 
     python benchmarks/bench_seed_speed.py --trees before=/tmp/base after=.
@@ -110,6 +109,7 @@ def worker(backend, repeats, out):
 
 
 def _env(tree):
+    """The environment of a subprocess that imports gelkernels from `tree` (deterministic assembly)."""
     env = dict(os.environ, PYTHONPATH=str(tree), GELSHELL_TAICHI_LOG="error")
     env.pop("GELSHELL_ASSEMBLY", None)
     return env
@@ -125,6 +125,7 @@ def assembly(tree, backend, repeats):
 
 
 def children_cpu():
+    """CPU seconds (user + system) of the finished child processes so far."""
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
 
