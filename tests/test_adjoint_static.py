@@ -1,7 +1,8 @@
 """Adjoint sensitivities of a gel sheet's steady state in its bath (gelkernels/design/adjoint.py,
 FORMULATION F5-F7): gradients with respect to G-, chi- and dry-thickness-field coefficients and
 to the bath's chemical potential mu0 against central differences of re-solved equilibria on
-random directions (relative error <= 1e-6), on both backends; a constant field reproduces the
+random directions (relative error <= 1e-6), on both backends, for one layer and per layer of a
+bilayer (F4.1); a constant field reproduces the
 uniform material's run bitwise; bad fields are refused before any solve."""
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ import pytest
 from gelkernels.design.adjoint import equilibrium_sensitivity
 from gelkernels.model.fields import ConstantField, ElementField, SplineField
 from gelkernels.model.gel import GelModel
-from gelkernels.model.materials import Gel
+from gelkernels.model.materials import Gel, Laminate, Layer
 from gelkernels.nurbs.geometry import rectangle
 from gelkernels.units import J_PER_MOL
 from solvers.linear import DirectSolver
@@ -28,8 +29,8 @@ def _fields():
             "dry_thickness": SplineField(2, 2, KNOTS, KNOTS, 0.2 * (1 + 0.3 * rng.random(16)))}
 
 
-def _sheet(backend, fields=None, mu0_J=-300.0):
-    m = GelModel(rectangle(4.0, 2.0, nx=4, ny=2), GEL, 0.2, phi0=0.35, mu0=mu0_J * J_PER_MOL, backend=backend)
+def _sheet(backend, fields=None, mu0_J=-300.0, material=GEL):
+    m = GelModel(rectangle(4.0, 2.0, nx=4, ny=2), material, 0.2, phi0=0.35, mu0=mu0_J * J_PER_MOL, backend=backend)
     m.clamp("u0")
     m.solvent_contact_nodes(np.arange(m.disc.n_nodes))     # the bath everywhere: its steady state
     if fields:
@@ -55,11 +56,11 @@ def _objective(z, c):
     return float(np.sum(c * z[:, :3]))
 
 
-def test_gradients_match_central_differences(backend):
-    fields = _fields()
-    m = _sheet(backend, fields)
-    z = _equilibrium(m)
-    z = _resolve(m, z)
+def _check_field_gradients(m, fields):
+    """The steady state of m (fields set) and the adjoint gradient of a random linear objective
+    of x in every field's coefficients against central differences along a random direction;
+    returns (z, c, sensitivity)."""
+    z = _resolve(m, _equilibrium(m))
     c = np.random.default_rng(1).standard_normal((m.disc.n_nodes, 3))
     dJdz = np.zeros_like(z)
     dJdz[:, :3] = c
@@ -75,6 +76,13 @@ def test_gradients_match_central_differences(backend):
         fd = (Jp - Jm) / (2 * h)
         assert abs(grad @ d - fd) <= 1e-6 * abs(fd), f"{name}: adjoint {grad @ d:.10e}, FD {fd:.10e}"
     m.set_material_fields(fields)
+    return z, c, sens
+
+
+def test_gradients_match_central_differences(backend):
+    fields = _fields()
+    m = _sheet(backend, fields)
+    z, c, sens = _check_field_gradients(m, fields)
     # the bath's chemical potential: mu_bar(T_END) on every mu dof, d mu_bar / d mu0 = 1 - exp(-t/t_d)
     mu_dofs = np.arange(3, z.size, 4)
     grad_mu0 = sens.prescribed[mu_dofs].sum() * (1 - np.exp(-T_END / m.t_d))
@@ -87,6 +95,21 @@ def test_gradients_match_central_differences(backend):
     m.mu0 = mu0
     fd = (out[0] - out[1]) / (2 * h)
     assert abs(grad_mu0 - fd) <= 1e-6 * abs(fd), f"mu0: adjoint {grad_mu0:.10e}, FD {fd:.10e}"
+
+
+def test_layer_gradients_match_central_differences(backend):
+    """A bilayer of different G and chi (fractions 0.4, 0.6): a spline G field in the top layer,
+    an element chi field in the bottom one and a dry-thickness field (both layers scaled together,
+    their fractions kept: the laminate's dry-thickness slot, kernels/sensitivity.py) against
+    central differences of re-solved steady states (relative 1e-6)."""
+    rng = np.random.default_rng(5)
+    bi = Laminate((Layer(0.4, GEL), Layer(0.6, Gel(0.2, 0.3, diffusivity=0.05))))
+    fields = {"layers.1.shear_modulus": SplineField(2, 2, KNOTS, KNOTS, 0.2 * (1 + 0.4 * rng.random(16))),
+              "layers.0.chi": ElementField(0.1 + 0.2 * rng.random(8)),
+              "dry_thickness": SplineField(2, 2, KNOTS, KNOTS, 0.2 * (1 + 0.3 * rng.random(16)))}
+    m = _sheet(backend, fields, material=bi)
+    _check_field_gradients(m, fields)
+    assert m.assembler.phi.shape[-1] == 2
 
 
 def test_constant_fields_reproduce_the_uniform_material(backend):

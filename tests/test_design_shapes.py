@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gelkernels.design.optimize import optimize
-from gelkernels.design.problems import dome, dome_metric_check, saddle
+from gelkernels.design.problems import bilayer_curl, bilayer_curl_check, dome, dome_metric_check, saddle
 
 COARSE = dict(n_u=8, n_v=4, n_coeffs=12)
 
@@ -52,3 +52,32 @@ def test_saddle_within_one_percent(backend):
     shape = prob.objective.evaluate(x)
     assert shape.rms <= 0.01 * np.ptp(x[:, 0])
     assert shape.value <= res.history[0]["shape_value"] / 16
+
+
+def _curl(backend, nx):
+    prob = bilayer_curl(nx=nx, backend=backend)
+    res = optimize(prob.design, max_iter=60)
+    m = prob.design.model
+    shape = prob.objective.evaluate(res.state.z[:m.disc.n_nodes, :3])
+    return prob, res, shape, bilayer_curl_check(prob, res.fields["layers.1.shear_modulus"])
+
+
+def test_coarse_bilayer_curls_to_the_radius(backend):
+    """Through-thickness design on 7 elements: the top layer's G per element curls the free
+    bilayer strip onto an arc of radius 8 mm within 0.2% of its length (RMS, rigid motions
+    factored out; the flat start is 5% off); the designed contrast is the two-layer balance's
+    within 6%, and Timoshenko's classical contrast (drained bending) is 15% lower."""
+    prob, res, shape, check = _curl(backend, 7)
+    assert res.history[0]["shape_value"] >= 100 * res.history[-1]["shape_value"]
+    assert shape.rms <= 2e-3 * prob.length
+    assert abs(check["delta_design"] / check["delta_balance"] - 1.0) <= 0.06
+    assert check["delta_timoshenko"] <= 0.85 * check["delta_design"]
+
+
+@pytest.mark.slow
+def test_bilayer_curls_to_the_radius(backend):
+    """21 elements (21 coefficients): within 0.2% of the strip's length of the arc, the designed
+    contrast within 3% of the two-layer balance's (docs/verification.md, "Bilayer curl")."""
+    prob, res, shape, check = _curl(backend, 21)
+    assert shape.rms <= 2e-3 * prob.length
+    assert abs(check["delta_design"] / check["delta_balance"] - 1.0) <= 0.03

@@ -182,6 +182,70 @@ def bilayer_strip(gel0, gel1, fraction0=0.5, sublayers=1, length=4.0, width=0.4,
     return bathe(m)
 
 
+@dataclass
+class BilayerCurlProblem:
+    """The bilayer curl design problem: target radius rho [mm], the strip's initial length [mm]
+    and thickness T [mm], the bottom layer's gel, the objective."""
+
+    design: ShapeDesign
+    rho: float
+    length: float
+    T: float
+    gel0: Gel
+    objective: ShapeObjective
+
+
+def bilayer_curl(rho=8.0, length=4.0, width=0.4, T=0.1, nx=21, G0=0.1, chi=0.1, G_start=0.105, bounds=(0.05, 0.3),
+                 smooth=1e-3, backend=None, device=None, threads=None):
+    """A free flat bilayer strip (`bilayer_strip`: halves of the dry thickness, bottom G0, top
+    G_start, both chi; nx x 1 elements) whose top layer's shear modulus, one value per element
+    along the strip (an ElementField named layers.1.shear_modulus, FORMULATION F4.1), is designed
+    so that its steady state in the bath (mu0 = 0) curls onto a circular arc of radius rho
+    (docs/design.md, "The bilayer curl").  An isotropic mismatch curls a narrow strip
+    spherically (b_22/a_22 = b_11/a_11), so the target is the sphere of radius rho; the BCs fix the
+    rigid motions of the solve and the objective factors them out (align='rigid': the BCs hold a
+    control-polygon leg, not the strip's centre, level).  G_start > G0 starts the strip curled
+    towards the top (at G_start = G0 it is flat and, rigid motions factored out, the objective is
+    even in the curvature: no gradient).  bounds on every coefficient [MPa]; smooth: weight of
+    the element graph Laplacian of the field (regularization.smoothness)."""
+    from ..model.fields import ElementField
+
+    m = bilayer_strip(Gel(G0, chi), Gel(G_start, chi), length=length, width=width, T=T, nx=nx, backend=backend,
+                      device=device, threads=threads)
+    name = "layers.1.shear_modulus"
+    field = ElementField(np.full(nx, float(G_start)), name=f"fields.{name}")
+    weights = m.disc.wq * m.disc.ref[..., 6]
+    objective = ShapeObjective(SphereTarget((0.0, 0.0, rho), rho), m.disc.R, m.disc.conn, weights,
+                               n_cp=m.disc.n_nodes, align="rigid")
+    design = ShapeDesign(m, {name: field}, {name: bounds}, objective,
+                         {name: smoothness(field, weight=smooth, grid=(nx, 1))})
+    return BilayerCurlProblem(design, rho, length, T, Gel(G0, chi), objective)
+
+
+def bilayer_curl_check(problem, field):
+    """The bilayer curl's closed-form check (docs/verification.md, "Bilayer curl"): the top
+    layer's G that curls the strip to 1/rho by the two-layer balance (drained stretching,
+    bending at each layer's phi: the model's moduli, design/bilayer.py) and by Timoshenko's
+    formula with the drained moduli (classical), against the designed field's median coefficient
+    (the ends compensate the free edges).  Returns a dict of the three G [MPa] and the contrasts
+    delta = G_top/G_bottom - 1."""
+    from scipy.optimize import brentq
+
+    from .bilayer import bilayer_reference
+
+    g0 = problem.gel0
+    t = 0.5 * problem.design.model.section.dry_thickness
+
+    def top_for(key):
+        return brentq(lambda G: bilayer_reference(g0, Gel(G, g0.chi), t, t)[key] - 1.0 / problem.rho,
+                      g0.shear_modulus * (1.0 + 1e-9), 10.0 * g0.shear_modulus, xtol=1e-14)
+
+    out = {"design": float(np.median(field.coefficients)), "balance": top_for("model"),
+           "timoshenko": top_for("timoshenko")}
+    out.update({f"delta_{k}": v / g0.shear_modulus - 1.0 for k, v in list(out.items())})
+    return out
+
+
 def strip_curvature(model, z):
     """The strip's curvature along its length [1/mm]: the median over the quadrature points of
     b_11 / a_11 of the mid-surface of state z (F2), and its spread (max - min)."""
