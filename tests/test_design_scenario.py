@@ -14,7 +14,7 @@ import pytest
 from gelkernels.cli import main
 from gelkernels.design import build_design
 from gelkernels.design.optimize import optimize, read_record
-from gelkernels.design.problems import dome, saddle
+from gelkernels.design.problems import bilayer_curl, dome, saddle
 from gelkernels.nurbs.element_data import element_basis
 from gelkernels.scenario import build_surface, load_scenario
 from gelkernels.scenario.build import side_elements
@@ -168,3 +168,66 @@ def test_target_that_does_not_cover_the_sheet_is_refused(backend, tmp_path, monk
         err = capsys.readouterr().err
         assert "design.target: target surface does not cover the sheet" in err and len(err.splitlines()) == 1, err
         assert not (tmp_path / "out").exists()
+
+
+def _coarse_bilayer_text(max_iter=3):
+    """design_bilayer.toml on 7 x 1 elements (the builder's BC nodes there), rtol = 0."""
+    t = (EXAMPLES / "design_bilayer.toml").read_text()
+    t = t.replace("elements = [21, 1]", "elements = [7, 1]").replace("nodes = [34]", "nodes = [13]")
+    t = t.replace("nodes = [37]", "nodes = [10]").replace("nodes = [35]", "nodes = [12]")
+    return t.replace("max_iter = 60", f"max_iter = {max_iter}\nrtol = 0.0")
+
+
+def test_bilayer_scenario_is_the_builders_design(backend, tmp_path, monkeypatch):
+    """design_bilayer.toml (a [[material.layers]] laminate, the design field layers.1.shear_modulus)
+    builds problems.bilayer_curl(): same laminate, design vector, bounds, constraints, residual,
+    material table and penalty; on 7 x 1 elements `gelshell design` gives the builder + optimize's
+    design vector and objective history to 1e-12 (3 iterations)."""
+    a, b = bilayer_curl(backend=backend).design, build_design(str(EXAMPLES / "design_bilayer.toml"), backend=backend).design
+    assert a.model.material == b.model.material and b.model.material.n_layers == 2
+    assert np.array_equal(a.vector(), b.vector()) and np.array_equal(a.lower, b.lower)
+    assert np.array_equal(a.upper, b.upper) and a.names == b.names == ["layers.1.shear_modulus"]
+    ma, mb = a.model, b.model
+    assert np.array_equal(ma.disc.X, mb.disc.X) and ma.reduced.n == mb.reduced.n
+    assert all(np.array_equal(u, v) for u, v in zip(ma.constraints.prescribed(), mb.constraints.prescribed()))
+    z, _ = ma.initial_state()
+    assert np.array_equal(ma.residual(z, 2 * ma.t_d, False)[0], mb.residual(z, 2 * ma.t_d, False)[0])
+    c = a.vector() * (1.0 + 0.01 * np.arange(c_n := a.vector().size) / c_n)
+    assert np.array_equal(a.table(c), b.table(c))
+    assert a.regularization[a.names[0]].value(c) == b.regularization[b.names[0]].value(c)
+    ref = optimize(bilayer_curl(nx=7, backend=backend).design, max_iter=3, rtol=0.0)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "coarse.toml").write_text(_coarse_bilayer_text())
+    assert main(["design", "coarse.toml", "--backend", backend, "--quiet"]) == 1
+    _same(tmp_path / "out" / "design_bilayer.h5", ref, tol=1e-12)
+
+
+BAD_LAYERS = [
+    ("fractions", _mutate("fraction = 0.5\nshear_modulus", "fraction = 0.4\nshear_modulus"), "material.layers",
+     "the fractions must sum to 1"),
+    ("layer_chi", _mutate("fraction = 0.5\nshear_modulus = 0.105", "fraction = 0.5\nshear_modulus = 0.105\nchi = 0.7"),
+     "material.layers.1", "0.5"),
+    ("layer_G", _mutate("shear_modulus = 0.105", "shear_modulus = -0.1"), "material.layers.1.shear_modulus", "greater than 0"),
+    ("design_layer", _mutate('parameter = "layers.1.shear_modulus"', 'parameter = "layers.2.shear_modulus"'),
+     "design.field.parameter", "layer 2 does not exist (layers 0..1)"),
+    ("field_layer", lambda t: t.replace("[design]", '[fields."layers.3.chi"]\nkind = "constant"\nvalue = 0.2\n\n[design]'),
+     "fields.layers.3.chi", "layer 3 does not exist (layers 0..1)"),
+    ("field_range", lambda t: t.replace("[design]", '[fields.layers.0.chi]\nkind = "constant"\nvalue = 0.7\n\n[design]'),
+     "fields.layers.0.chi", "allowed range [0, 0.5]"),
+    ("no_laminate", lambda t: re.sub(r"\[\[material\.layers\]\][^\[]*", "", t), "design.field.parameter",
+     "needs a gel material with [[material.layers]]"),
+]
+
+
+@pytest.mark.parametrize("case", BAD_LAYERS, ids=[c[0] for c in BAD_LAYERS])
+def test_bad_layer_inputs_are_refused(case, tmp_path, monkeypatch, capsys):
+    """Bad laminates and layer fields: exit 2 with a one-line message naming the field and the
+    allowed range, before any file is written."""
+    _, mutate, field, allowed = case
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.toml").write_text(mutate(_coarse_bilayer_text()))
+    assert main(["design", "bad.toml", "--backend", "warp", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    line = next((x for x in err.splitlines() if f"{field}:" in x), "")
+    assert allowed in line, err
+    assert not (tmp_path / "out").exists()

@@ -65,7 +65,7 @@ def _curl(backend, nx):
 def test_coarse_bilayer_curls_to_the_radius(backend):
     """Through-thickness design on 7 elements: the top layer's G per element curls the free
     bilayer strip onto an arc of radius 8 mm within 0.2% of its length (RMS, rigid motions
-    factored out; the flat start is 5% off); the designed contrast is the two-layer balance's
+    factored out; the start, top G 5% higher, is 8% off); the designed contrast is the two-layer balance's
     within 6%, and Timoshenko's classical contrast (drained bending) is 15% lower."""
     prob, res, shape, check = _curl(backend, 7)
     assert res.history[0]["shape_value"] >= 100 * res.history[-1]["shape_value"]

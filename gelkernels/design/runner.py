@@ -124,7 +124,7 @@ def build_design(scenario, backend=None, device=None, threads=None):
     reg = {name: smoothness(fld, weight=d.field.smoothness, grid=surf.n_elements)} if d.field.smoothness > 0 else None
     design = ShapeDesign(m, {name: fld}, {name: tuple(d.field.bounds)}, objective, reg,
                          linear=make_linear_solver(scn.solver.linear))
-    return DesignSetup(design, objective, name, FIELD_PARAMETERS[name].unit, scn)
+    return DesignSetup(design, objective, name, FIELD_PARAMETERS[name.rsplit(".", 1)[-1]].unit, scn)
 
 
 def _design_scenario(scenario):

@@ -26,7 +26,7 @@ from typing import Annotated, Literal, Optional, Union
 
 import annotated_types as at
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from . import limits
 from gelkernels.model.materials import Gel
@@ -255,6 +255,9 @@ class GelMaterial(_Model):
     temperature: float = Field(default=298.0, gt=0, description="temperature theta [K]")
     omega: float = Field(default=1.0e5, gt=0, description="solvent molar volume Omega [mm^3/mol]")
     diffusivity: float = Field(default=5.0e-3, gt=0, description="solvent diffusivity D [mm^2/s]")
+    layers: Optional[Annotated[list[LayerSpec], Field(min_length=1)]] = Field(default=None, description=(
+        "a laminate through the thickness, bottom (-n side) to top: [[material.layers]] tables with a fraction "
+        "and their own gel parameters (FORMULATION F4.1)"))
 
     @field_validator("chi")
     @classmethod
@@ -267,6 +270,20 @@ class GelMaterial(_Model):
             raise ValueError(f"chi = {v!r} (allowed: 0 <= chi{'' if above else ' <= 0.5'}; set "
                              f"material.allow_chi_above_half = true to exceed 1/2; materials.Gel: {exc})")
         return v
+
+
+class LayerSpec(_Model):
+    """One layer of a laminate through the thickness (FORMULATION F4.1; model.materials.Layer): its
+    share of the dry thickness and its own gel parameters; a parameter it does not give is the
+    [material] one.  The layers share the temperature and allow_chi_above_half."""
+
+    fraction: float = Field(gt=0, le=1, description="share of the dry thickness, 0 < fraction <= 1; the "
+                                                     "layers' fractions sum to 1")
+    shear_modulus: Optional[float] = Field(default=None, gt=0, description="dry-network shear modulus G [MPa]")
+    chi: Optional[float] = Field(default=None, description="Flory-Huggins parameter [-], 0 <= chi <= 0.5 "
+                                                           "unless material.allow_chi_above_half")
+    omega: Optional[float] = Field(default=None, gt=0, description="solvent molar volume Omega [mm^3/mol]")
+    diffusivity: Optional[float] = Field(default=None, gt=0, description="solvent diffusivity D [mm^2/s]")
 
 
 class SVKMaterial(_Model):
@@ -363,9 +380,54 @@ class FieldsTable(_Model):
     omega: Optional[FieldSpec] = Field(default=None, description="solvent molar volume [mm^3/mol], > 0")
     diffusivity: Optional[FieldSpec] = Field(default=None, description="solvent diffusivity [mm^2/s], > 0")
 
+    layers: Optional[dict[Annotated[str, Field(pattern=r"^[0-9]+$")], "LayerFieldsTable"]] = Field(
+        default=None, description=("fields of one layer of a laminate: [fields.layers.<l>.<parameter>] "
+                                   "(or [fields.\"layers.<l>.<parameter>\"]) tables, l = 0 the bottom layer"))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _dotted_layer_names(cls, data):
+        """[fields."layers.<l>.<parameter>"] is [fields.layers.<l>.<parameter>]."""
+        if not isinstance(data, dict) or not any(isinstance(k, str) and k.startswith("layers.") for k in data):
+            return data
+        out = {k: v for k, v in data.items() if not (isinstance(k, str) and k.startswith("layers."))}
+        given = out.get("layers", {})
+        layers = {k: dict(v) if isinstance(v, dict) else v for k, v in given.items()} if isinstance(given, dict) \
+            else given
+        for k, v in data.items():
+            if isinstance(k, str) and k.startswith("layers."):
+                parts = k.split(".")
+                if len(parts) != 3 or not isinstance(layers, dict):
+                    raise ValueError(f"{k!r} (allowed: 'layers.<l>.<parameter>')")
+                layers.setdefault(parts[1], {})[parts[2]] = v
+        out["layers"] = layers
+        return out
+
     def given(self):
-        """{parameter name: field spec} of the fields the file gives."""
+        """{field name: field spec} of the fields the file gives (a layer's as 'layers.<l>.<parameter>',
+        materials.field_columns)."""
+        out = {k: v for k, v in ((k, getattr(self, k)) for k in type(self).model_fields if k != "layers")
+               if v is not None}
+        for l, table in sorted((self.layers or {}).items(), key=lambda kv: int(kv[0])):
+            out.update({f"layers.{int(l)}.{k}": v for k, v in table.given().items()})
+        return out
+
+
+class LayerFieldsTable(_Model):
+    """The fields of one layer of a laminate (F4.1); the dry thickness is the laminate's
+    ([fields.dry_thickness]: the layers keep their fractions)."""
+
+    shear_modulus: Optional[FieldSpec] = Field(default=None, description="G [MPa], > 0")
+    chi: Optional[FieldSpec] = Field(default=None, description="Flory-Huggins chi [-], 0..0.5")
+    omega: Optional[FieldSpec] = Field(default=None, description="solvent molar volume [mm^3/mol], > 0")
+    diffusivity: Optional[FieldSpec] = Field(default=None, description="solvent diffusivity [mm^2/s], > 0")
+
+    def given(self):
+        """{parameter name: field spec} of the fields the layer's table gives."""
         return {k: v for k, v in ((k, getattr(self, k)) for k in type(self).model_fields) if v is not None}
+
+
+FieldsTable.model_rebuild()
 
 
 class SectionSpec(_Model):
@@ -912,7 +974,9 @@ class DesignField(_Model):
     kind and its space (knots, or a number of coefficients on uniform open knots), the
     initial coefficients (or one initial constant) and the bounds of every coefficient."""
 
-    parameter: FieldParameter = Field(default="shear_modulus", description="the material parameter designed")
+    parameter: Union[FieldParameter, Annotated[str, Field(pattern=r"^layers\.[0-9]+\.(shear_modulus|chi|omega|diffusivity)$")]] = \
+        Field(default="shear_modulus", description=("the material parameter designed (in every layer), or "
+                                                    "'layers.<l>.<parameter>' for one layer of a laminate"))
     kind: Literal["radial", "spline", "element"] = Field(description=(
         "radial: B-spline in r (disks); spline: tensor-product B-spline on the parameter domain; element: "
         "one value per element"))
@@ -1291,6 +1355,8 @@ def _cross_checks(s):
             errs.append(("load_steps.load_factors", "allowed: strictly increasing load factors > 0"))
         if s.analysis == "linear" and s.continuation is not None:
             errs.append(("analysis", "'linear' with a [continuation] table (allowed: one of them)"))
+    if getattr(s.material, "layers", None):
+        errs += _layer_problems(s.material)
     if isinstance(s, DesignScenario):
         for key in ("newton_rtol", "newton_max_iter"):
             if getattr(s.solver, key) is not None:
@@ -1363,10 +1429,46 @@ def _benchmark_problems(s):
     return errs
 
 
+def _layer_problems(mt):
+    """The [[material.layers]] of a gel material: every layer's Gel (its chi in range) and the
+    laminate (fractions summing to 1, at most MAX_LAYERS layers: materials.Laminate); (field,
+    message) pairs."""
+    from gelkernels.model.materials import Laminate, Layer
+
+    from .surface import layer_gel
+
+    errs, layers = [], []
+    for k, ly in enumerate(mt.layers):
+        try:
+            layers.append(Layer(ly.fraction, layer_gel(mt, ly)))
+        except ValueError as exc:
+            errs.append((f"material.layers.{k}", str(exc).splitlines()[0]))
+    if not errs:
+        try:
+            Laminate(tuple(layers))
+        except ValueError as exc:
+            errs.append(("material.layers", str(exc).splitlines()[0].removeprefix("layers: ")))
+    return errs
+
+
 def _label_free(exc, label):
     """The message of a fields.py error without its leading 'label: '."""
     text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     return text[len(label) + 2:] if text.startswith(label + ": ") else text
+
+
+def _layer_field_problem(name, mt, n_layers):
+    """Why the field 'layers.<l>.<parameter>' does not fit the material (a gel laminate with layer
+    l; materials.field_columns), or None."""
+    from gelkernels.model.materials import field_columns
+
+    if mt.model != "gel" or not getattr(mt, "layers", None):
+        return "a layer field needs a gel material with [[material.layers]] (allowed: the plain parameter names)"
+    try:
+        field_columns(name, n_layers)
+    except ValueError as exc:
+        return _label_free(exc, f"fields.{name}")
+    return None
 
 
 def _field_problems(s, surfs):
@@ -1390,9 +1492,15 @@ def _field_problems(s, surfs):
     allowed = set(FIELD_PARAMETERS)
     if s.material.model != "gel":
         allowed = {"dry_thickness"} | ({"shear_modulus"} if s.material.model == "neo_hookean" else set())
+    n_layers = len(s.material.layers) if getattr(s.material, "layers", None) else 1
     for name, spec in s.fields.given().items():
         label = f"fields.{name}"
-        if name not in allowed:
+        if name.startswith("layers."):
+            problem = _layer_field_problem(name, s.material, n_layers)
+            if problem:
+                errs.append((label, problem))
+                continue
+        elif name not in allowed:
             errs.append((label, f"a {s.material.model!r} material has no such parameter (allowed: "
                                 f"{', '.join(sorted(allowed))})"))
             continue
@@ -1412,11 +1520,16 @@ def _field_problems(s, surfs):
     if not isinstance(s, DesignScenario):
         return errs
     d = s.design.field
+    if d.parameter.startswith("layers."):
+        problem = _layer_field_problem(d.parameter, s.material, n_layers)
+        if problem:
+            errs.append(("design.field.parameter", problem))
+            return errs
     if d.parameter in s.fields.given():
         errs.append(("design.field.parameter", f"{d.parameter!r} also has a [fields.{d.parameter}] table (allowed: "
                                                "one of the two)"))
     lo, hi = d.bounds
-    rng = FIELD_PARAMETERS[d.parameter]
+    rng = FIELD_PARAMETERS[d.parameter.rsplit(".", 1)[-1]]
     for k, v in enumerate(d.bounds):
         try:
             validate_field(d.parameter, ConstantField(v))

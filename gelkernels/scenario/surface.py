@@ -133,13 +133,29 @@ def sheet_quadrature_points(surfaces, ngauss=None):
 
 
 def build_material(scn):
-    """The scenario's material law (F4, F5): Gel, SaintVenantKirchhoff or NeoHookean."""
+    """The scenario's material law (F4, F5): Gel (a Laminate of [[material.layers]], F4.1),
+    SaintVenantKirchhoff or NeoHookean."""
     mt = scn.material
+    if mt.model == "gel" and mt.layers:
+        from gelkernels.model.materials import Laminate, Layer
+
+        return Laminate(tuple(Layer(ly.fraction, layer_gel(mt, ly)) for ly in mt.layers))
     if mt.model == "gel":
         return Gel(mt.shear_modulus, mt.chi, mt.temperature, mt.omega, mt.diffusivity, mt.allow_chi_above_half)
     if mt.model == "svk":
         return SaintVenantKirchhoff(mt.youngs_modulus, mt.poisson_ratio)
     return NeoHookean(mt.shear_modulus)
+
+
+def layer_gel(mt, ly):
+    """The Gel of one [[material.layers]] table: its own parameters, the [material] ones where it
+    gives none."""
+    def pick(key):
+        v = getattr(ly, key)
+        return getattr(mt, key) if v is None else v
+
+    return Gel(pick("shear_modulus"), pick("chi"), mt.temperature, pick("omega"), pick("diffusivity"),
+               mt.allow_chi_above_half)
 
 
 def build_field(spec, name):
