@@ -142,18 +142,6 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize("case", BAD, ids=[c[0] for c in BAD])
-def test_bad_design_inputs_are_refused(case, tmp_path, monkeypatch, capsys):
-    _, mutate, field, allowed = case
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "bad.toml").write_text(mutate(_coarse_text()))
-    assert main(["design", "bad.toml", "--backend", "warp", "--quiet"]) == 2
-    err = capsys.readouterr().err
-    line = next((x for x in err.splitlines() if f"{field}:" in x), "")
-    assert allowed in line, err
-    assert not (tmp_path / "out").exists()
-
-
 def test_target_that_does_not_cover_the_sheet_is_refused(backend, tmp_path, monkeypatch, capsys):
     """A bounded saddle and a small point cloud do not cover the flat disk: exit 2 naming
     design.target, before any file is written."""
@@ -219,13 +207,17 @@ BAD_LAYERS = [
 ]
 
 
-@pytest.mark.parametrize("case", BAD_LAYERS, ids=[c[0] for c in BAD_LAYERS])
-def test_bad_layer_inputs_are_refused(case, tmp_path, monkeypatch, capsys):
-    """Bad laminates and layer fields: exit 2 with a one-line message naming the field and the
-    allowed range, before any file is written."""
+CASES = [(c, _coarse_text) for c in BAD] + [(c, _coarse_bilayer_text) for c in BAD_LAYERS]
+
+
+@pytest.mark.parametrize("case, text", CASES, ids=[c[0] for c, _ in CASES])
+def test_bad_design_inputs_are_refused(case, text, tmp_path, monkeypatch, capsys):
+    """Bad design inputs, bad laminates and layer fields (the coarse dome's and bilayer's
+    scenarios, mutated): exit 2 with a one-line message naming the field and the allowed range,
+    before any file is written."""
     _, mutate, field, allowed = case
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "bad.toml").write_text(mutate(_coarse_bilayer_text()))
+    (tmp_path / "bad.toml").write_text(mutate(text()))
     assert main(["design", "bad.toml", "--backend", "warp", "--quiet"]) == 2
     err = capsys.readouterr().err
     line = next((x for x in err.splitlines() if f"{field}:" in x), "")
