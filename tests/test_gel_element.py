@@ -9,6 +9,8 @@ from gelkernels.model.materials import Gel, Section
 from gelkernels.nurbs.geometry import cylindrical_panel
 from gelkernels.model.sparsity import build_block_pattern
 
+from .gel_fd import assert_coupled_tangent_matches_fd
+
 GEL = Gel(0.1, 0.1)
 DT = 10.0
 
@@ -27,27 +29,9 @@ def _setup(spec):
 
 def test_coupled_tangent_blocks_match_fd(backend):
     d, pat, asm, x, mu = _setup(backend)
-    z = np.column_stack([x, mu]).ravel()
-
-    def res(zz):
-        zz = zz.reshape(-1, 4)
-        return asm.assemble(zz[:, :3], zz[:, 3], DT, False)[0]
-
-    _, K = asm.assemble(x, mu, DT, True)
+    asm.assemble(x, mu, DT, False)
     assert 0.1 < asm.phi.min() and asm.phi.max() < 0.5
-    Kc = pat.matrix(K).toarray()
-    is_mu = np.arange(z.size) % 4 == 3
-    h = np.where(is_mu, 30.0, 1e-6)          # mu ~ 1e7 N mm/mol, x ~ 10 mm
-    Kfd = np.empty_like(Kc)
-    for k in range(z.size):
-        zp, zm = z.copy(), z.copy()
-        zp[k] += h[k]
-        zm[k] -= h[k]
-        Kfd[:, k] = (res(zp) - res(zm)) / (2 * h[k])
-    for rows in (~is_mu, is_mu):
-        for cols in (~is_mu, is_mu):
-            A, B = Kc[np.ix_(rows, cols)], Kfd[np.ix_(rows, cols)]
-            assert np.abs(A - B).max() <= 1e-6 * np.abs(B).max()
+    assert_coupled_tangent_matches_fd(asm, pat, x, mu, DT)
 
 
 def test_coupled_backends_agree():

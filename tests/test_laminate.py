@@ -16,6 +16,8 @@ from gelkernels.model.point_eval import local_phi, point_derivatives
 from gelkernels.model.sparsity import build_block_pattern
 from gelkernels.nurbs.geometry import cylindrical_panel
 
+from .gel_fd import assert_coupled_tangent_matches_fd
+
 GEL = Gel(shear_modulus=0.1, chi=0.1)
 TRI = Laminate((Layer(0.3, Gel(0.1, 0.1)), Layer(0.5, Gel(0.25, 0.3)), Layer(0.2, Gel(0.05, 0.0))))
 BI = Laminate((Layer(0.4, Gel(0.1, 0.1)), Layer(0.6, Gel(0.3, 0.35))))
@@ -148,28 +150,9 @@ def test_laminate_gel_tangent_matches_fd(backend):
     x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
     mu = GEL.mu_free(0.3) + 1e5 * rng.standard_normal(d.n_nodes)
     asm.set_history(np.full(d.wq.shape + (2,), 0.35))
-    z = np.column_stack([x, mu]).ravel()
-
-    def res(zz):
-        zz = zz.reshape(-1, 4)
-        return asm.assemble(zz[:, :3], zz[:, 3], 10.0, False)[0]
-
-    _, K = asm.assemble(x, mu, 10.0, True)
+    assert_coupled_tangent_matches_fd(asm, pat, x, mu, 10.0)
     assert asm.phi.shape == d.wq.shape + (2,)
     assert np.abs(asm.phi[..., 0] - asm.phi[..., 1]).min() > 1e-3      # the layers differ
-    Kc = pat.matrix(K).toarray()
-    is_mu = np.arange(z.size) % 4 == 3
-    h = np.where(is_mu, 30.0, 1e-6)
-    Kfd = np.empty_like(Kc)
-    for k in range(z.size):
-        zp, zm = z.copy(), z.copy()
-        zp[k] += h[k]
-        zm[k] -= h[k]
-        Kfd[:, k] = (res(zp) - res(zm)) / (2 * h[k])
-    for rows in (~is_mu, is_mu):
-        for cols in (~is_mu, is_mu):
-            A, B = Kc[np.ix_(rows, cols)], Kfd[np.ix_(rows, cols)]
-            assert np.abs(A - B).max() <= 1e-6 * np.abs(B).max()
 
 
 def test_identical_layers_gel_residual_is_the_single_layer(backend):

@@ -91,14 +91,20 @@ def phi_hessian(P: qmat, mu: f64, c2: layvec) -> laymat:
 
 
 @func
+def strain_phi(P: qmat, p: int) -> layvec:
+    """Psi_q_p phi_l for every layer l: strain variable p's row of the mixed Hessian (F5.1)."""
+    out = layvec()
+    for m in range(NL):
+        out[m] = P[HESS + p, Q_PHI + m]
+    return out
+
+
+@func
 def phi_by_strain(P: qmat, F: laymat) -> lay6:
     """dphi/dq = -H^-1 Psi_phiq (rows: layers; F the LDL^T factors of H, F5.1)."""
     out = lay6()
     for p in range(6):
-        col = layvec()
-        for m in range(NL):
-            col[m] = P[HESS + p, Q_PHI + m]
-        x = ldl_solve(F, col)
+        x = ldl_solve(F, strain_phi(P, p))
         for m in range(NL):
             out[m, p] = -x[m]
     return out
@@ -110,10 +116,7 @@ def condensed(P: qmat, F: laymat) -> qmat:
     v = L^-1 Psi_phiq (F the LDL^T factors of H; one layer: Psi_qphi Psi_phiq / omega_phiphi)."""
     V = lay6()
     for p in range(6):
-        col = layvec()
-        for m in range(NL):
-            col[m] = P[HESS + p, Q_PHI + m]
-        v = ldl_forward(F, col)
+        v = ldl_forward(F, strain_phi(P, p))
         for m in range(NL):
             V[m, p] = v[m]
     Pc = P
@@ -156,6 +159,24 @@ def layer_storage(mp: layprm, phi: layvec, phin: layvec) -> lay3:
         out[l, 0] = -Td / (Omega * phi[l] * phi[l])
         out[l, 1] = 2.0 * Td / (Omega * phi[l] * phi[l] * phi[l])
         out[l, 2] = Td * (1.0 / phi[l] - 1.0) / Omega - Td * (1.0 / phin[l] - 1.0) / Omega
+    return out
+
+
+@func
+def layer_column(t: lay3, c: int) -> layvec:
+    """Column c of a per-layer table (layer_storage, layer_mobility) as a layer vector."""
+    out = layvec()
+    for l in range(NL):
+        out[l] = t[l, c]
+    return out
+
+
+@func
+def layer_total(t: lay3, c: int) -> f64:
+    """Column c of a per-layer table summed over the layers (the solvent change of F3)."""
+    out = 0.0
+    for l in range(NL):
+        out += t[l, c]
     return out
 
 
@@ -221,13 +242,9 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
             status[e, g] = sol[NL + 1]
             P = integrate_frame(pf, phi, mp, sq)
             cs = layer_storage(mp, phi, history_phi(phi_n, e, g))
-            c1 = layvec()
-            c2 = layvec()
-            storage = 0.0
-            for l in range(NL):
-                c1[l] = cs[l, 0]
-                c2[l] = cs[l, 1]
-                storage += cs[l, 2]
+            c1 = layer_column(cs, 0)
+            c2 = layer_column(cs, 1)
+            storage = layer_total(cs, 2)
             F = ldl(phi_hessian(P, mu_h, c2))
             dphi_dmu = ldl_solve(F, c1)
             Pc = condensed(P, F)                           # condensed Hessian (F5, F5.1) in place of Psi_qq

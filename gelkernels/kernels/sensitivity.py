@@ -30,7 +30,8 @@ one layer alone is not differentiated.  PRM_AUX
 (J_m, the Mooney-Rivlin ratio) is not differentiated: out[..., l * NPRM + PRM_AUX] = 0.
 """
 from .element import node_variation, pf_vec, point_frame, point_material
-from .gel import history_phi, layer_mobility, layer_storage, mobility_flux, phi_by_strain, phi_hessian, point_mu
+from .gel import (history_phi, layer_column, layer_mobility, layer_storage, layer_total, mobility_flux, phi_by_strain,
+                  phi_hessian, point_mu)
 from .lang import (NL, atomic_add, f64, framemat, func, grid, kernel, laymat, layprm, layvec, nd1, nd2, nd3, nd4,
                    ni1, ni2, qmat, slotmat, transpose, vec3, vec6)
 from .layout import GRAD, HESS, NPRM, PF_A, PF_B, PF_S, PRM_CHI, PRM_DIFF, PRM_MOD, PRM_OMEGA, PRM_RT, PRM_TD, Q_B, Q_PHI
@@ -157,13 +158,9 @@ def gel_parameter_partials(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd
             DA = node_variation(pf, dR, ddR, e, g, a)
             Lam += DA @ vec3(adj[BLK * A], adj[BLK * A + 1], adj[BLK * A + 2])
         cs = layer_storage(mp, phi, history_phi(phi_n, e, g))
-        c1 = layvec()
-        c2 = layvec()
-        stor = 0.0
-        for m in range(NL):
-            c1[m] = cs[m, 0]
-            c2[m] = cs[m, 1]
-            stor += cs[m, 2]
+        c1 = layer_column(cs, 0)
+        c2 = layer_column(cs, 1)
+        stor = layer_total(cs, 2)
         F = ldl(phi_hessian(P, mu_h, c2))
         mobs = layer_mobility(mp, phi, dt)
         m_pt = 0.0
