@@ -184,3 +184,33 @@ def test_run_figures_never_take_an_example_figure_name():
     ours = {os.path.basename(figure_path("out/seed_9_1.h5", "out", k)) for k in _KINDS}
     assert ours == {f"seed_9_1.{k}.png" for k in _KINDS}
     assert not ours & {f"seed_9_1_{k}.png" for k in ("profiles", "shapes", "shape", "force_displacement", "fields")}
+
+
+def test_laminate_export_per_layer_and_identical_layers_equal_one(tmp_path):
+    """A laminate's export (F4.1): phi_0, phi_1 per layer within each layer's stored range, the
+    laminate's J = sum_l f_l / phi_l and phi = 1/J; a laminate of two identical layers exports
+    the single layer's phi, J and thickness (to 1e-10) and its G per layer."""
+    base = with_overrides(load_dict(SMALL), {"time.t_end": 200.0, "time.output_times": [200.0],
+                                             "output.samples": [7, 5]})
+    two = base.to_dict()
+    two["material"]["layers"] = [{"fraction": 0.4}, {"fraction": 0.6, "shear_modulus": 0.3}]
+    same = base.to_dict()
+    same["material"]["layers"] = [{"fraction": 0.4}, {"fraction": 0.6}]
+    got = {}
+    for name, scn in (("one", base), ("two", two), ("same", same)):
+        out = run(scn, backend="warp:cpu", results=tmp_path / f"{name}.h5", quiet=True, figures=False)
+        assert out.completed
+        vtu = export_results(out.results, tmp_path / name, formats=("vtu",))[-1]
+        with Results(out.results) as r:
+            got[name] = (meshio.read(vtu).point_data, r.phi(-1))
+    pd, q = got["two"]
+    assert q.shape[-1] == 2 and np.abs(q[..., 0] - q[..., 1]).max() > 1e-7     # the layers differ (early, little swollen)
+    for l in range(2):
+        assert q[..., l].min() - 1e-15 <= pd[f"phi_{l}"].min() and pd[f"phi_{l}"].max() <= q[..., l].max() + 1e-15
+    np.testing.assert_allclose(pd["J"], 0.4 / pd["phi_0"] + 0.6 / pd["phi_1"], rtol=1e-12)
+    np.testing.assert_allclose(pd["phi"], 1.0 / pd["J"], rtol=1e-12)
+    np.testing.assert_allclose(pd["G_1"], 0.3, rtol=1e-12)
+    one, same = got["one"][0], got["same"][0]
+    for key in ("phi", "J", "thickness", "displacement"):
+        np.testing.assert_allclose(same[key], one[key], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(same["G_0"], one["G"], rtol=1e-12)

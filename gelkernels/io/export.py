@@ -4,7 +4,10 @@ VTU per output and an XDMF time series (docs/architecture.md, "Results, export a
 Point data (gel runs): displacement [mm], phi [-], mu [N mm/mol], J = 1/phi (volume swelling
 ratio from the dry state, F3/F9.5), thickness [mm] (current thickness T_d lambda_3 with the
 incompressible thickness stretch lambda_3 = sqrt(det A_hat / det a) / phi, F3) and the material
-fields G [MPa], chi and dry_thickness T_d [mm] (docs/scenarios.md, "Material fields").  Static
+fields G [MPa], chi and dry_thickness T_d [mm] (docs/scenarios.md, "Material fields").  A
+laminate (F4.1) adds phi_l per layer l and G_l, chi_l per layer in place of G and chi; its phi is
+the laminate's polymer fraction 1/J with J = sum_l f_l / phi_l (f_l the layers' dry fractions),
+and T_d the laminate's total dry thickness.  Static
 shell runs: displacement and dry_thickness.  phi lives at quadrature points; it reaches the
 samples by bilinear interpolation on the tensor grid of the patch's quadrature points in the
 parameter domain (constant beyond the outermost points, within half a Gauss spacing of the
@@ -92,19 +95,35 @@ class Sampler:
             return {}
         names = (("G", "modulus"), ("chi", "chi"), ("dry_thickness", "dry_thickness")) if self.r.is_gel else \
             (("dry_thickness", "dry_thickness"),)
-        return {out: self.project(table[key]) for out, key in names}
+        n_layers = self.r.n_layers
+        if n_layers == 1:
+            return {out: self.project(table[key]) for out, key in names}
+        layers = [self.r.material(l) for l in range(n_layers)]
+        out = {f"{name}_{l}": self.project(t[key]) for l, t in enumerate(layers) for name, key in names
+               if key != "dry_thickness"}
+        self._fractions = [t["dry_thickness"] / sum(u["dry_thickness"] for u in layers) for t in layers]
+        out["dry_thickness"] = self.project(sum(t["dry_thickness"] for t in layers))
+        return out
 
     def fields(self, i):
         """(deformed points, point data dict) of output i; the material fields ride along."""
         S, Su, Sv = self.r.surface(i).evaluate(self.u, self.v, 1)
         data = {"displacement": S - self.X, **self.material}
         if self.r.is_gel:
-            phi = self.at_samples(self.r.phi(i))
+            q = self.r.phi(i)
+            if q.ndim == 3:     # a laminate (F4.1): each layer's phi; J = sum_l f_l / phi_l
+                layers = [self.at_samples(q[..., l]) for l in range(q.shape[-1])]
+                data.update({f"phi_{l}": p for l, p in enumerate(layers)})
+                J = sum(self.at_samples(f) / p for f, p in zip(self._fractions, layers))
+                phi = 1.0 / J
+            else:
+                phi = self.at_samples(q)
+                J = 1.0 / phi
             deta = _det_metric(Su, Sv)
             lam0 = float(self.attrs["lambda0"])
             T_d = self.material.get("dry_thickness", float(self.attrs["dry_thickness"]))
-            thick = T_d * np.sqrt(self.detA / deta) / (lam0 ** 2 * phi)
-            data.update(phi=phi, mu=self.Bs @ self.r.mu(i), J=1.0 / phi, thickness=thick)
+            thick = T_d * np.sqrt(self.detA / deta) * J / lam0 ** 2
+            data.update(phi=phi, mu=self.Bs @ self.r.mu(i), J=J, thickness=thick)
         for k, val in data.items():
             if not np.all(np.isfinite(val)):
                 raise ValueError(f"export: field {k!r} of output {i} is not finite at "

@@ -630,7 +630,8 @@ class Results:
         return self.f["outputs/mu"][self._row(i)] if self.is_gel else None
 
     def phi(self, i=-1):
-        """Quadrature-point polymer fraction (E, G) at output i (gel only)."""
+        """Quadrature-point polymer fraction (E, G) at output i (gel only; a laminate's per
+        layer, (E, G, L))."""
         return self.f["outputs/phi"][self._row(i)] if self.is_gel else None
 
     def reactions(self, i=-1):
@@ -651,15 +652,26 @@ class Results:
         g = self.f["mesh"]
         return {k: g[k][:] for k in g}, dict(g.attrs)
 
-    def material(self):
-        """The material per quadrature point, {slot name: (E, G) array} with the names of
-        MATERIAL_SLOTS (modulus: G of a gel or neo-Hookean law, E of Saint Venant-Kirchhoff),
-        or None for a file written before material fields were stored."""
+    def material(self, layer=0):
+        """The material per quadrature point of one layer (F4.1; 0 for a single layer),
+        {slot name: (E, G) array} with the names of MATERIAL_SLOTS (modulus: G of a gel or
+        neo-Hookean law, E of Saint Venant-Kirchhoff; a laminate layer's dry_thickness is its
+        own, f_l T_d), or None for a file written before material fields were stored."""
         if "material" not in self.f["mesh"]:
             return None
         table = self._read("mesh/material")
         slots = json.loads(self.f["mesh"].attrs["material_slots"])
-        return {name: table[..., k] for name, k in slots.items()}
+        n_layers = table.shape[-1] // len(slots)
+        if not (isinstance(layer, int) and 0 <= layer < n_layers):
+            raise ValueError(f"layer: {layer!r} (allowed: 0..{n_layers - 1})")
+        return {name: table[..., layer * len(slots) + k] for name, k in slots.items()}
+
+    @property
+    def n_layers(self):
+        """Layers through the thickness (F4.1): 1, or a laminate's count."""
+        if "material" not in self.f["mesh"]:
+            return 1
+        return self.f["mesh/material"].shape[-1] // len(json.loads(self.f["mesh"].attrs["material_slots"]))
 
     @property
     def n_patches(self):
