@@ -76,8 +76,35 @@ def gel_transient(spec):
     return {"x": z[..., :3], "mu": z[..., 3], "newton": np.array([s[2] for s in res.step_log])}
 
 
+def shell_gent(spec):
+    """Shell residual and tangent with the Gent law (J_m = 6; the law added through the neutral
+    kernel source) at the perturbed state of `shell`."""
+    from gelkernels.model.materials import Gent
+
+    from .test_shell_tangent import _curved_model, _perturbed
+
+    m = _curved_model(spec, Gent(1.0, 6.0), pressure=0.3, moment=True)
+    R, K = m.residual(_perturbed(m, seed=5), 1.0, True)
+    return {"R": R, "K": K}
+
+
+def gel_laminate(spec):
+    """Coupled residual, tangent and per-layer phi of a bilayer of different G and chi
+    (F4.1, F5.1: the L x L local solve and its condensation) at a random swollen state."""
+    from .test_laminate import BI, GEL, _gel_setup
+
+    d, _, asm = _gel_setup(spec, BI)
+    rng = np.random.default_rng(0)
+    x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
+    mu = GEL.mu_free(0.3) + 1e5 * rng.standard_normal(d.n_nodes)
+    asm.set_history(np.full(d.wq.shape + (2,), 0.35))
+    R, K = asm.assemble(x, mu, 10.0, True)
+    return {"R": R, "K": K, "phi": asm.phi}
+
+
 CASES = {"shell_svk": lambda s: shell(s, "svk"), "shell_neo_hookean": lambda s: shell(s, "neo_hookean"),
-         "scordelis": scordelis, "gel_coupled": gel_coupled, "gel_transient": gel_transient}
+         "shell_gent": shell_gent, "scordelis": scordelis, "gel_coupled": gel_coupled,
+         "gel_laminate": gel_laminate, "gel_transient": gel_transient}
 
 
 #: solved states: case -> (key of the state, its check in the reference model: corrections)
