@@ -23,3 +23,18 @@ def backend(request):
     if not _importable(name):
         pytest.skip(f"{name} is not installed")
     return request.param
+
+
+#: laminates (FORMULATION F4.1): Taichi's first compile of a laminate's kernel set takes minutes
+#: (its layer loops are unrolled: the gel element 72 s at L = 2 and 183 s at L = 3 on the 2-core
+#: VM, the sensitivities longer; docs/performance.md), so on Taichi these run under -m slow
+LAMINATE_BACKENDS = [pytest.param("taichi:cpu", marks=pytest.mark.slow), "warp:cpu"]
+
+
+@pytest.fixture(scope="session", params=LAMINATE_BACKENDS)
+def laminate_backend(request):
+    """Backend spec string for tests that build laminate kernel sets (Taichi under -m slow)."""
+    name = request.param.split(":")[0]
+    if not _importable(name):
+        pytest.skip(f"{name} is not installed")
+    return request.param

@@ -97,7 +97,7 @@ def test_gradients_match_central_differences(backend):
     assert abs(grad_mu0 - fd) <= 1e-6 * abs(fd), f"mu0: adjoint {grad_mu0:.10e}, FD {fd:.10e}"
 
 
-def test_layer_gradients_match_central_differences(backend):
+def test_layer_gradients_match_central_differences(laminate_backend):
     """A bilayer of different G and chi (fractions 0.4, 0.6): a spline G field in the top layer,
     an element chi field in the bottom one and a dry-thickness field (both layers scaled together,
     their fractions kept: the laminate's dry-thickness slot, kernels/sensitivity.py) against
@@ -107,7 +107,7 @@ def test_layer_gradients_match_central_differences(backend):
     fields = {"layers.1.shear_modulus": SplineField(2, 2, KNOTS, KNOTS, 0.2 * (1 + 0.4 * rng.random(16))),
               "layers.0.chi": ElementField(0.1 + 0.2 * rng.random(8)),
               "dry_thickness": SplineField(2, 2, KNOTS, KNOTS, 0.2 * (1 + 0.3 * rng.random(16)))}
-    m = _sheet(backend, fields, material=bi)
+    m = _sheet(laminate_backend, fields, material=bi)
     _check_field_gradients(m, fields)
     assert m.assembler.phi.shape[-1] == 2
 

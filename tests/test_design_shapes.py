@@ -62,12 +62,12 @@ def _curl(backend, nx):
     return prob, res, shape, bilayer_curl_check(prob, res.fields["layers.1.shear_modulus"])
 
 
-def test_coarse_bilayer_curls_to_the_radius(backend):
+def test_coarse_bilayer_curls_to_the_radius(laminate_backend):
     """Through-thickness design on 7 elements: the top layer's G per element curls the free
     bilayer strip onto an arc of radius 8 mm within 0.2% of its length (RMS, rigid motions
     factored out; the start, top G 5% higher, is 8% off); the designed contrast is the two-layer balance's
     within 6%, and Timoshenko's classical contrast (drained bending) is 15% lower."""
-    prob, res, shape, check = _curl(backend, 7)
+    prob, res, shape, check = _curl(laminate_backend, 7)
     assert res.history[0]["shape_value"] >= 100 * res.history[-1]["shape_value"]
     assert shape.rms <= 2e-3 * prob.length
     assert abs(check["delta_design"] / check["delta_balance"] - 1.0) <= 0.06
@@ -75,9 +75,9 @@ def test_coarse_bilayer_curls_to_the_radius(backend):
 
 
 @pytest.mark.slow
-def test_bilayer_curls_to_the_radius(backend):
+def test_bilayer_curls_to_the_radius(laminate_backend):
     """21 elements (21 coefficients): within 0.2% of the strip's length of the arc, the designed
     contrast within 3% of the two-layer balance's (docs/verification.md, "Bilayer curl")."""
-    prob, res, shape, check = _curl(backend, 21)
+    prob, res, shape, check = _curl(laminate_backend, 21)
     assert shape.rms <= 2e-3 * prob.length
     assert abs(check["delta_design"] / check["delta_balance"] - 1.0) <= 0.03

@@ -38,12 +38,12 @@ def _bent(n, rng, curvature=0.1):
     return A, a, curvature * rng.standard_normal((n, 3))
 
 
-def test_identical_layers_are_the_single_layer(backend):
+def test_identical_layers_are_the_single_layer(laminate_backend):
     """Two layers of the same gel (fractions 0.3, 0.7) at one phi: Psi_q, the phi-derivatives
     summed over the layers (the chain rule of phi_0 = phi_1 = phi) and the Hessian blocks
     contracted likewise equal the single layer's to 1e-10 (thin, bent states: the composite
     thickness rule integrates the same smooth integrand)."""
-    bk = get_backend(backend)
+    bk = get_backend(laminate_backend)
     rng = np.random.default_rng(3)
     A, a, b = _bent(5, rng, curvature=0.005)
     B = np.array([0.002, -0.001, 0.001])
@@ -68,11 +68,11 @@ def test_identical_layers_are_the_single_layer(backend):
 
 
 @pytest.mark.parametrize("material", [BI, TRI], ids=["bilayer", "trilayer"])
-def test_laminate_derivatives_match_fd(backend, material):
+def test_laminate_derivatives_match_fd(laminate_backend, material):
     """Gradient and Hessian in (a, b, phi_0..phi_{L-1}) of a laminate of different layers (G, chi)
     on random bent swollen states against central differences of the gradient (relative 1e-6);
     the Hessian is symmetric."""
-    bk = get_backend(backend)
+    bk = get_backend(laminate_backend)
     L = material.n_layers
     rng = np.random.default_rng(7)
     n = 6
@@ -101,10 +101,10 @@ def _free_root(gel):
     return brentq(gel.mu_free, 1e-6, 1 - 1e-12, xtol=1e-16)
 
 
-def test_each_layer_swells_to_its_flory_rehner_root(backend):
+def test_each_layer_swells_to_its_flory_rehner_root(laminate_backend):
     """A flat laminate held at the free-swelling stretch of one of its layers (mu = 0): that
     layer's phi is its Flory-Rehner root (the layers decouple in a flat state), for every layer."""
-    bk = get_backend(backend)
+    bk = get_backend(laminate_backend)
     for l, layer in enumerate(TRI.layers):
         phi_f = _free_root(layer.material)
         lam2 = phi_f ** (-2.0 / 3.0)
@@ -115,10 +115,10 @@ def test_each_layer_swells_to_its_flory_rehner_root(backend):
         assert abs(phi[0, l] - phi_f) <= 1e-12 * phi_f
 
 
-def test_coupled_local_solve_is_a_root(backend):
+def test_coupled_local_solve_is_a_root(laminate_backend):
     """On bent states (the layers couple through z) the L x L local solve converges and its phi
     makes every layer's omega_phi_l = Psi_phi_l - mu C_l' vanish to round-off."""
-    bk = get_backend(backend)
+    bk = get_backend(laminate_backend)
     rng = np.random.default_rng(11)
     n = 8
     A, a, b = _bent(n, rng, curvature=0.2)
@@ -141,11 +141,11 @@ def _gel_setup(spec, material, thickness=1.0):
     return d, pat, asm
 
 
-def test_laminate_gel_tangent_matches_fd(backend):
+def test_laminate_gel_tangent_matches_fd(laminate_backend):
     """The coupled (x, mu) tangent of a bilayer of different G and chi (the condensation
     Psi_qq - Psi_qphi H^-1 Psi_phiq and both coupling blocks through dphi/dq = -H^-1 Psi_phiq,
     dphi/dmu = H^-1 C') against central differences of the residual, every block to 1e-6."""
-    d, pat, asm = _gel_setup(backend, BI)
+    d, pat, asm = _gel_setup(laminate_backend, BI)
     rng = np.random.default_rng(0)
     x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
     mu = GEL.mu_free(0.3) + 1e5 * rng.standard_normal(d.n_nodes)
@@ -155,7 +155,7 @@ def test_laminate_gel_tangent_matches_fd(backend):
     assert np.abs(asm.phi[..., 0] - asm.phi[..., 1]).min() > 1e-3      # the layers differ
 
 
-def test_identical_layers_gel_residual_is_the_single_layer(backend):
+def test_identical_layers_gel_residual_is_the_single_layer(laminate_backend):
     """A flat sheet stretched in its plane (phi the same in both halves): the coupled residual
     and phi of two identical layers equal the single layer's to 1e-10."""
     out = []
@@ -165,7 +165,7 @@ def test_identical_layers_gel_residual_is_the_single_layer(backend):
         sec = Section(0.2, 5, lambda0=0.999 ** (-1 / 3), phi=0.999)
         d = discretize(rectangle(4.0, 3.0, nx=3, ny=2))
         pat = build_block_pattern(d.conn, d.n_nodes, block=4)
-        asm = GelAssembler(d, material, sec, get_backend(backend), pat)
+        asm = GelAssembler(d, material, sec, get_backend(laminate_backend), pat)
         x = d.X * np.array([1.8, 2.1, 1.0])
         mu = GEL.mu_free(0.15) + 1e4 * np.sin(d.X[:, 0])
         asm.set_history(0.3)
@@ -189,14 +189,14 @@ def _strip(backend, delta, sublayers=1):
     return kappa, spread, bilayer_reference(g0, g1, 0.5 * Td, 0.5 * Td), st
 
 
-def test_bilayer_strip_curls_to_the_bilayer_curvature(backend):
+def test_bilayer_strip_curls_to_the_bilayer_curvature(laminate_backend):
     """A free flat bilayer strip in its bath (mu0 = 0, steady state; the top layer's G 2% higher,
     so it swells less) curls uniformly to the curvature of force and moment balance of its two
     layers (drained stretching, bending at each layer's phi: design/bilayer.py) within 0.5%; its
     layers' phi straddle their free-swelling roots (the softer layer is held back)."""
     from gelkernels.design.bilayer import free_swelling
 
-    kappa, spread, ref, st = _strip(backend, 0.02)
+    kappa, spread, ref, st = _strip(laminate_backend, 0.02)
     assert abs(kappa / ref["model"] - 1.0) <= 5e-3
     assert spread <= 1e-3 * kappa
     phi = st.phi.reshape(-1, 2).mean(axis=0)
@@ -205,17 +205,17 @@ def test_bilayer_strip_curls_to_the_bilayer_curvature(backend):
 
 
 @pytest.mark.slow
-def test_bilayer_strip_converges_to_timoshenko(backend):
+def test_bilayer_strip_converges_to_timoshenko(laminate_backend):
     """As the mismatch falls (G of the top layer 4%, 2%, 1% higher) the strip's curvature error
     against the two-layer balance falls in proportion (below 0.5%, 0.25%, 0.12%); with each layer
     split into 4 sub-layers (their bending drained too) the curvature is Timoshenko's (drained
     moduli) within 2% (docs/verification.md, "Bilayer strip")."""
     errs = []
     for delta in (0.04, 0.02, 0.01):
-        kappa, _, ref, _ = _strip(backend, delta)
+        kappa, _, ref, _ = _strip(laminate_backend, delta)
         errs.append(abs(kappa / ref["model"] - 1.0))
     assert errs[0] <= 5e-3 and errs[1] <= 0.6 * errs[0] and errs[2] <= 0.6 * errs[1]
-    kappa, _, ref, _ = _strip(backend, 0.02, sublayers=4)
+    kappa, _, ref, _ = _strip(laminate_backend, 0.02, sublayers=4)
     assert abs(kappa / ref["timoshenko"] - 1.0) <= 2e-2
 
 
