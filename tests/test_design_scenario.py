@@ -171,7 +171,8 @@ def test_bilayer_scenario_is_the_builders_design(laminate_backend, tmp_path, mon
     builds problems.bilayer_curl(): same laminate, design vector, bounds, constraints, residual,
     material table and penalty; on 7 x 1 elements `gelshell design` gives the builder + optimize's
     design vector and objective history to 1e-12 (3 iterations)."""
-    a, b = bilayer_curl(laminate_backend=laminate_backend).design, build_design(str(EXAMPLES / "design_bilayer.toml"), laminate_backend=laminate_backend).design
+    a = bilayer_curl(backend=laminate_backend).design
+    b = build_design(str(EXAMPLES / "design_bilayer.toml"), backend=laminate_backend).design
     assert a.model.material == b.model.material and b.model.material.n_layers == 2
     assert np.array_equal(a.vector(), b.vector()) and np.array_equal(a.lower, b.lower)
     assert np.array_equal(a.upper, b.upper) and a.names == b.names == ["layers.1.shear_modulus"]
@@ -183,10 +184,10 @@ def test_bilayer_scenario_is_the_builders_design(laminate_backend, tmp_path, mon
     c = a.vector() * (1.0 + 0.01 * np.arange(c_n := a.vector().size) / c_n)
     assert np.array_equal(a.table(c), b.table(c))
     assert a.regularization[a.names[0]].value(c) == b.regularization[b.names[0]].value(c)
-    ref = optimize(bilayer_curl(nx=7, laminate_backend=laminate_backend).design, max_iter=3, rtol=0.0)
+    ref = optimize(bilayer_curl(nx=7, backend=laminate_backend).design, max_iter=3, rtol=0.0)
     monkeypatch.chdir(tmp_path)
     (tmp_path / "coarse.toml").write_text(_coarse_bilayer_text())
-    assert main(["design", "coarse.toml", "--laminate_backend", laminate_backend, "--quiet"]) == 1
+    assert main(["design", "coarse.toml", "--backend", laminate_backend, "--quiet"]) == 1
     _same(tmp_path / "out" / "design_bilayer.h5", ref, tol=1e-12)
 
 

@@ -18,7 +18,9 @@ SLOTS = [(L.PRM_MOD, 1e-5), (L.PRM_CHI, 1e-5), (L.PRM_RT, 1e-5), (L.PRM_OMEGA, 1
          (L.PRM_DIFF, 0.2)]
 
 
-@pytest.mark.parametrize("network", [{}, {"network": "gent", "jm": 40.0}], ids=["neo_hookean", "gent"])
+@pytest.mark.parametrize("network", [pytest.param({}, id="neo_hookean"),
+                                     pytest.param({"network": "gent", "jm": 40.0}, id="gent",
+                                                  marks=pytest.mark.slow)])   # gent: a second kernel set, 96 s of Taichi compilation
 def test_partials_match_central_differences(backend, network):
     gel = Gel(0.1, 0.1, **network)
     sec = Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999)
