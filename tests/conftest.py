@@ -16,13 +16,18 @@ def _importable(name):
     return True
 
 
-@pytest.fixture(scope="session", params=CPU_BACKENDS)
-def backend(request):
-    """Backend spec string; kernels compile once per process and stay cached."""
+def _installed_spec(request):
+    """The fixture's backend spec, or a skip when its framework is not installed."""
     name = request.param.split(":")[0]
     if not _importable(name):
         pytest.skip(f"{name} is not installed")
     return request.param
+
+
+@pytest.fixture(scope="session", params=CPU_BACKENDS)
+def backend(request):
+    """Backend spec string; kernels compile once per process and stay cached."""
+    return _installed_spec(request)
 
 
 #: laminates (FORMULATION F4.1): Taichi's first compile of a laminate's kernel set takes minutes
@@ -34,7 +39,4 @@ LAMINATE_BACKENDS = [pytest.param("taichi:cpu", marks=pytest.mark.slow), "warp:c
 @pytest.fixture(scope="session", params=LAMINATE_BACKENDS)
 def laminate_backend(request):
     """Backend spec string for tests that build laminate kernel sets (Taichi under -m slow)."""
-    name = request.param.split(":")[0]
-    if not _importable(name):
-        pytest.skip(f"{name} is not installed")
-    return request.param
+    return _installed_spec(request)
