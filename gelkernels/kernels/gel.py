@@ -173,7 +173,8 @@ def layer_column(t: lay3, c: int) -> layvec:
 
 @func
 def layer_total(t: lay3, c: int) -> f64:
-    """Column c of a per-layer table summed over the layers (the solvent change of F3)."""
+    """Column c of a per-layer table summed over the layers (the solvent change of F3, the
+    mobility factor of F7)."""
     out = 0.0
     for l in range(NL):
         out += t[l, c]
@@ -250,9 +251,7 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
             Pc = condensed(P, F)                           # condensed Hessian (F5, F5.1) in place of Psi_qq
             dphi_dq = phi_by_strain(P, F)
             mobs = layer_mobility(mp, phi, dt)
-            m_pt = 0.0                                     # mobility factor and a^-1 (F7)
-            for l in range(NL):
-                m_pt += mobs[l, 1]
+            m_pt = layer_total(mobs, 1)                    # mobility factor and a^-1 (F7)
             aq = pf_vec(pf, PF_A)
             fl = mobility_flux(aq, m_pt, gmu)
             ainv = vec3(aq[1], aq[0], -aq[2]) / (aq[0] * aq[1] - aq[2] * aq[2])

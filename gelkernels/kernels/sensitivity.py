@@ -163,9 +163,7 @@ def gel_parameter_partials(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd
         stor = layer_total(cs, 2)
         F = ldl(phi_hessian(P, mu_h, c2))
         mobs = layer_mobility(mp, phi, dt)
-        m_pt = 0.0
-        for m in range(NL):
-            m_pt += mobs[m, 1]
+        m_pt = layer_total(mobs, 1)
         fl = mobility_flux(pf_vec(pf, PF_A), m_pt, gmu)
         u = lg0 * fl[0, 4] + lg1 * fl[1, 4]           # l_g . a^-1 grad mu
         # the responses to dphi_m: Lam . Psi_qphi_m + l_N C_m' + l_g . f_phi_m, through H^-1
