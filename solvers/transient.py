@@ -11,12 +11,24 @@ rtol_time * dt / t_end (error per unit step: the estimates sum to at most rtol_t
 both, each step solves the monolithic (x, mu) system by Newton, output times are hit exactly
 and every accepted step is kept, so a run that must give up returns what it computed.
 
+Newton's start (option `predictor`): "quadratic" (default) extrapolates the quadratic through
+the last three accepted states, z + s r_n + s (s + h_n) (r_n - r_n-1) / (h_n + h_n-1) for a
+step s, with r_k = (z_k - z_k-1) / h_k the rates of the last two steps; "linear" keeps its first
+two terms; "constant" starts from z.  The prescribed values of the new time are set on top.
+Before there are two past steps the order falls to what they allow.  On the seed 9.1 sheet the
+quadratic start saves a quarter of the Newton iterations (192 -> 146; linear: 171;
+docs/performance.md).  A step that fails from the extrapolated state is retried once from the
+last state (z) with the same dt before dt is halved; that retry is counted in
+TransientResult.predictor_fallbacks, not in failed_steps (the step did not fail, its start
+did).  The start changes the iterate only, never the converged tolerance: results agree with
+the "constant" start to the Newton tolerance.
+
 Checkpoints and restart: `on_step` receives a StepRecord after every accepted step, holding the
 complete step-loop state (TransientState: t, z, phi_n, the step-size controller's next dt, the
-next output index and the counters) at full float64; passing that state back as `start`
-continues the integration exactly as if it had not stopped (bitwise on a deterministic
-backend: warp:cpu, or taichi:cpu at any thread count with the deterministic assembly,
-docs/architecture.md); for BDF2 the state carries the two previous phi histories, step sizes
+next output index, the counters and the predictor's last two rates and steps) at full
+float64; passing that state back as `start` continues the integration exactly as if it had
+not stopped (bitwise on a deterministic backend: warp:cpu, or taichi:cpu at any thread count
+with the deterministic assembly, docs/architecture.md); for BDF2 the state carries the two previous phi histories, step sizes
 and the last step's influx.
 """
 import math
@@ -42,6 +54,7 @@ class TransientResult:
     step_log: list = field(default_factory=list)
     newton_logs: list = field(default_factory=list)
     failed_steps: int = 0          # attempts rejected and retried with a smaller dt
+    predictor_fallbacks: int = 0   # attempts from the extrapolated start retried from the last state
     influx: float = 0.0            # time-integrated solvent influx through mu-Dirichlet dofs [mol]
     completed: bool = False
     message: str = ""
@@ -57,7 +70,9 @@ class TransientOptions:
     rtol_time: None (default) for backward Euler with that program (F8); a number in
     [1e-8, 0.1] for error-controlled BDF2 (F8.1): the local error estimate of each step dt,
     relative to phi at every quadrature point, stays below rtol_time * dt / t_end, so that the
-    estimates of a run sum to at most rtol_time (grow and easy_iterations then unused)."""
+    estimates of a run sum to at most rtol_time (grow and easy_iterations then unused).
+    predictor: Newton's start of each step, "quadratic" or "linear" (extrapolation of the last
+    two steps or of the last one) or "constant" (the last state); see the module docstring."""
 
     dt0: float = 10.0
     dt_min: float = 1e-3
@@ -66,8 +81,11 @@ class TransientOptions:
     easy_iterations: int = 5
     newton: NewtonOptions = field(default_factory=lambda: NewtonOptions(rtol=1e-9))
     rtol_time: float = None
+    predictor: str = "quadratic"
 
     def __post_init__(self):
+        if self.predictor not in PREDICTORS:
+            raise ValueError(f"predictor must be one of {', '.join(PREDICTORS)}, got {self.predictor!r}")
         r = self.rtol_time
         lo, hi = RTOL_TIME
         if r is not None and not (isinstance(r, (int, float)) and math.isfinite(r) and lo <= r <= hi):
@@ -76,6 +94,7 @@ class TransientOptions:
 
 
 RTOL_TIME = (1e-8, 0.1)     # allowed range of TransientOptions.rtol_time
+PREDICTORS = {"constant": 0, "linear": 1, "quadratic": 2}   # TransientOptions.predictor: its order
 # BDF2 step controller (F8.1): with e = est * t_end / step (error per unit step),
 # new step = step * clip(SAFETY * (rtol / e)^(1/2), SHRINK, GROW_MAX);
 # GROW_MAX < 1 + sqrt(2) keeps variable-step BDF2 zero-stable.
@@ -129,6 +148,15 @@ def _bdf2_error(step, phi, phi_n, past_phi, past_dt):
     return float(np.max(c_b / (c_b - c_p) * np.abs(phi - pred) / phi))
 
 
+def _predict(z, step, rates, rate_dt, order):
+    """Newton's start of a step of length `step` from z (module docstring): the extrapolation of
+    order min(order, len(rates)) through z and the past rates (newest first) of steps rate_dt."""
+    p = z + step * rates[0]
+    if order == 2 and len(rates) == 2:
+        p += (step * (step + rate_dt[0]) / (rate_dt[0] + rate_dt[1])) * (rates[0] - rates[1])
+    return p
+
+
 def _next_step(dt, t, target):
     """The step toward the next output time `target` for the error-controlled program: dt, the
     remainder once it is at most dt, half the remainder below 2 dt (no sliver steps, F8.1)."""
@@ -140,18 +168,18 @@ def _next_step(dt, t, target):
 
 def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_max=None, grow=None,
                     easy_iterations=None, linear_solver="direct", newton=None, log_fn=None,
-                    on_step=None, start=None, options=None, rtol_time=None):
+                    on_step=None, start=None, options=None, rtol_time=None, predictor=None):
     """Integrate a TransientModel (solvers/protocol.py) to t_end [s] (F8, F8.1); see the module
     docstring.
 
     The time program is `options` (a TransientOptions; default TransientOptions()), with the
-    keywords dt0, dt_min, dt_max, grow, easy_iterations, newton and rtol_time replacing its
+    keywords dt0, dt_min, dt_max, grow, easy_iterations, newton, rtol_time and predictor replacing its
     fields where they are given (not None).
     on_step: called with a StepRecord after every accepted step (e.g. to write a checkpoint).
     start: a TransientState to continue from (default: the model's initial state at t = 0);
     the result then holds the steps and outputs after it only."""
     given = dict(dt0=dt0, dt_min=dt_min, dt_max=dt_max, grow=grow, easy_iterations=easy_iterations,
-                 newton=newton, rtol_time=rtol_time)
+                 newton=newton, rtol_time=rtol_time, predictor=predictor)
     prog = replace(options or TransientOptions(), **{k: v for k, v in given.items() if v is not None})
     dt0, dt_min, dt_max = prog.dt0, prog.dt_min, prog.dt_max
     grow, easy_iterations, rtol = prog.grow, prog.easy_iterations, prog.rtol_time
@@ -168,6 +196,8 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
     res = TransientResult(info={**model.info(), "linear_solver": linear.name,
                                 "integrator": "backward_euler" if rtol is None else "bdf2"})
     past_phi, past_dt, step_influx = [], [], 0.0     # the BDF2 program's past (F8.1), newest first
+    rates, rate_dt, plain = [], [], False   # the predictor's past, newest first; retry from z (module docstring)
+    order = PREDICTORS[prog.predictor]
     if start is None:
         z, phi_n = model.initial_state()
         t, dt, k_out, n_steps = 0.0, float(dt0), 0, 0
@@ -182,18 +212,30 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
         if rtol is not None and start.past_phi is not None:
             past_phi = [np.array(p, dtype=np.float64) for p in start.past_phi]
             past_dt, step_influx = [float(h) for h in start.past_dt], float(start.step_influx)
+        if start.rates is not None:
+            rates = [np.array(r, dtype=np.float64) for r in start.rates]
+            rate_dt = [float(h) for h in start.rate_dt]
     while t < t_end * (1 - 1e-12):
         target = outs[k_out] if k_out < len(outs) else t_end
         step = min(dt, target - t) if rtol is None else _next_step(dt, t, target)
+        predicted = order > 0 and len(rates) > 0 and not plain
         try:
             if past_phi:      # BDF2: its storage term through the history of a backward-Euler step
                 weights, dt_eff = _bdf2(step, past_dt)
                 model.begin_step(dt_eff, model.combine_histories([phi_n, past_phi[0]], weights))
             else:
                 model.begin_step(step, phi_n)
-            trial = model.apply_prescribed(z.copy(), t + step)
+            trial = model.apply_prescribed(_predict(z, step, rates, rate_dt, order) if predicted else z.copy(),
+                                           t + step)
             trial, log = newton_solve(model, trial, t + step, linear, opts, None)
         except (NewtonFailure, LocalSolveError) as exc:
+            if predicted:
+                plain = True
+                res.predictor_fallbacks += 1
+                if log_fn:
+                    log_fn(f"t = {t:g} s: step {step:g} s from the extrapolated state failed ({exc}); "
+                           "retrying from the last state")
+                continue
             res.failed_steps += 1
             dt = 0.5 * step
             if log_fn:
@@ -226,6 +268,7 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
                 dt = min(step * factor, dt_max)
         else:
             res.influx += model.influx(R)           # mu-rows are time-integrated (mol)
+        rates, rate_dt, plain = [(trial - z) / step] + rates[:1], [step] + rate_dt[:1], False
         z, t = trial, t + step
         phi_n = model.history()
         res.step_log.append((t, step, log.iterations))
@@ -245,7 +288,8 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
         if rtol is None and log.iterations <= easy_iterations:
             dt = min(step * grow, dt_max) if step >= dt else dt
         if on_step is not None:
-            state = TransientState(t, z, phi_n, dt, k_out, n_steps, res.failed_steps, res.influx)
+            state = TransientState(t, z, phi_n, dt, k_out, n_steps, res.failed_steps, res.influx,
+                                   rates=np.array(rates), rate_dt=tuple(rate_dt))
             if rtol is not None:
                 state = replace(state, past_phi=np.array(past_phi), past_dt=tuple(past_dt), step_influx=step_influx)
             on_step(StepRecord(step, log, is_out, reac, state))

@@ -34,15 +34,23 @@ def test_free_swelling_equilibrium_and_conservation(backend):
     gained = m.solvent_content(phi) - m.solvent_content(np.full_like(phi, m.phi0))
     assert abs(gained - res.influx) <= 1e-8 * abs(gained)
     assert max(it for _, _, it in res.step_log) <= 8
-    # quadratic convergence of the monolithic Newton, per field, in the asymptotic range
+    # quadratic convergence of the monolithic Newton in the asymptotic range, in the largest
+    # field residual relative to its value at the step's start (or to 1e4 x the field's round-off
+    # floor, the model's, where that is larger: an extrapolated start can begin a field near its
+    # floor, solvers/transient.py); fields count at the new iterate while above 100 floors.  Per
+    # field the test would not hold: one field's residual can follow the square of the other's
+    # error (the coupling), converging quadratically in the total only.
+    floors = np.array([floor for _, _, floor in m.field_masks()])
     pairs = 0
     for log in res.newton_logs:
-        for f in range(2):
-            r = np.array([fr[f] for fr in log.field_residuals]) / log.field_residuals[0][f]
-            for a, b in zip(r[:-1], r[1:]):
-                if a < 1e-2 and b > 1e-9:     # above the round-off floor of the fields
-                    assert b <= 10.0 * a * a, f"field {f}: {a:.2e} -> {b:.2e}"
-                    pairs += 1
+        raw = np.array(log.field_residuals)                        # (iterations + 1, fields)
+        rel = raw / np.maximum(raw[0], 1e4 * floors)
+        for k in range(len(raw) - 1):
+            a, above = rel[k].max(), raw[k + 1] > 100.0 * floors
+            if a < 1e-2 and above.any():
+                b = rel[k + 1][above].max()
+                assert b <= 10.0 * a * a, f"{a:.2e} -> {b:.2e}"
+                pairs += 1
     assert pairs > 5
 
 

@@ -61,3 +61,60 @@ def test_backward_euler_stays_the_default():
     for bad in (0.0, 0.5, float("nan")):
         with pytest.raises(ValueError, match="rtol_time"):
             TransientOptions(rtol_time=bad)
+
+
+def _iterations(res):
+    return sum(it for _, _, it in res.step_log)
+
+
+def test_extrapolated_starts_agree_and_save_iterations(backend):
+    """Newton's start (solvers/transient.py): on fixed 40 s steps the extrapolated starts
+    ("quadratic", the default, and "linear") and the last state ("constant") converge to the
+    same states to the Newton tolerance, and each order of extrapolation needs fewer Newton
+    iterations than the one below it."""
+    assert TransientOptions().predictor == "quadratic"
+    runs = {p: solve_transient(strip(backend), T_END, output_times=OUTS, dt0=40.0, dt_max=40.0, predictor=p)
+            for p in ("quadratic", "linear", "constant")}
+    const = runs["constant"]
+    for p in ("quadratic", "linear"):
+        res = runs[p]
+        assert res.completed and res.failed_steps == res.predictor_fallbacks == 0
+        assert [s[:2] for s in res.step_log] == [s[:2] for s in const.step_log]
+        for a, b in zip(res.states, const.states):
+            assert np.abs(a[:, :3] - b[:, :3]).max() <= 1e-9 * 10.0            # mm, on a 10 mm strip
+            assert np.abs(a[:, 3] - b[:, 3]).max() <= 1e-9 * np.abs(b[:, 3]).max()
+        for a, b in zip(res.phi, const.phi):
+            assert np.abs(a / b - 1).max() <= 1e-9
+    counts = [_iterations(runs[p]) for p in ("quadratic", "linear", "constant")]
+    assert counts[0] < counts[1] < counts[2], counts
+
+
+def test_failed_extrapolated_step_is_retried_from_the_last_state(backend):
+    """A step that fails from the extrapolated start is tried once more from the last state with
+    the same dt (a predictor fallback, no failed step, dt not halved); with the constant start
+    the same failure is a failed step and halves dt."""
+    from gelkernels.model.state import LocalSolveError
+
+    for predictor, retried_dt in (("quadratic", 40.0), ("constant", 20.0)):
+        m = strip(backend)
+        begin, residual, calls = m.begin_step, m.residual, {"steps": 0, "failed": False}
+
+        def count_steps(*a):
+            calls["steps"] += 1
+            return begin(*a)
+
+        def fail_once(z, t, tangent):        # the first attempt of the third step fails
+            if calls["steps"] == 3 and not calls["failed"]:
+                calls["failed"] = True
+                raise LocalSolveError("injected")
+            return residual(z, t, tangent)
+
+        m.begin_step, m.residual = count_steps, fail_once
+        said = []
+        res = solve_transient(m, 200.0, dt0=40.0, dt_max=40.0, grow=1.0, predictor=predictor, log_fn=said.append)
+        fallback = predictor != "constant"
+        assert res.completed and (res.failed_steps, res.predictor_fallbacks) == (1 - fallback, fallback)
+        assert res.step_log[2][1] == retried_dt, res.step_log
+        assert any("retrying from the last state" in s for s in said) == fallback, said
+    with pytest.raises(ValueError, match="predictor"):
+        TransientOptions(predictor="cubic")

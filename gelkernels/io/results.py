@@ -22,8 +22,11 @@ Layout (docs/scenarios.md has the full table):
     /newton           residual (m, 1 + n_fields): total and per-field free-dof residual norms of
                       every iteration of every accepted step (rows newton_offset[k] ...)
     /checkpoint       z (2, n_cp, 4), phi (2, E, G), state (2, 6) = [t, dt, k_out, n_steps,
-                      failed_steps, influx]: two slots written alternately; digest (2,) SHA-256
-                      of each slot (format 2); with [time] rtol_time (BDF2, F8.1) also
+                      failed_steps, influx], rates (2, 2, n_cp, 4) and rate_dt (2, 2): the
+                      Newton predictor's rates (z_j - z_j-1)/h_j of the last two steps and
+                      their h_j, newest first, h_j = 0 where there is none (format 4): two
+                      slots written alternately;
+                      digest (2,) SHA-256 of each slot (format 2); with [time] rtol_time (BDF2, F8.1) also
                       past_phi (2, 2, E, G) and past (2, 4) = [k, h_n, h_n-1, step_influx]:
                       the k <= 2 previous phi histories and steps, newest first
     /status           completed (1,), message (1,) fixed-length UTF-8, n_steps (1,) and digest
@@ -63,7 +66,7 @@ MATERIAL_SLOTS = {"modulus": PRM_MOD, "aux": PRM_AUX, "chi": PRM_CHI, "RT": PRM_
                   "dry_thickness": PRM_TD, "diffusivity": PRM_DIFF}
 
 FORMAT = "gelkernels-results"
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 _MSG = 4096
 _CHECKED = dict(fletcher32=True)
 
@@ -149,12 +152,13 @@ def _checkpoint_digest(*arrays):
 
 
 _SLOT = ("z", "phi", "state")
+_RATES = ("rates", "rate_dt")     # format 4 on: the Newton predictor's past (solvers/transient.py)
 _PAST = ("past_phi", "past")      # BDF2 runs (F8.1) only
 
 
 def _slot_names(checkpoint):
     """The datasets of a checkpoint slot, in digest order."""
-    return _SLOT + (_PAST if "past" in checkpoint else ())
+    return _SLOT + (_RATES if "rates" in checkpoint else ()) + (_PAST if "past" in checkpoint else ())
 
 
 class _Group:
@@ -224,7 +228,7 @@ class ResultsWriter:
         self.slot = 0          # checkpoint slot written next
         d = model.disc
         n_cp, (E, G), ndof = d.n_nodes, d.wq.shape, model.block * d.n_nodes
-        _check_free(self.path, 32 * 1024 + 2 * 8 * (6 * n_cp + 4 * E * G + 2 * ndof))
+        _check_free(self.path, 32 * 1024 + 2 * 8 * (14 * n_cp + 4 * E * G + 2 * ndof))
         # no chunk cache: a chunk is written by the call that changes it, so a write error (a full
         # disk) raises there; with a cache it surfaced only when h5py freed the dataset (ignored)
         f = self.f = h5py.File(self.path, "w", libver="latest", rdcc_nbytes=0)
@@ -282,6 +286,8 @@ class ResultsWriter:
             cg.create_dataset("z", (2, n_cp, 4), dtype="f8", chunks=(1, n_cp, 4), **_CHECKED)
             cg.create_dataset("phi", (2,) + ph, dtype="f8", chunks=(1,) + ph, **_CHECKED)
             cg.create_dataset("state", data=np.full((2, 6), -1.0), chunks=(1, 6), **_CHECKED)
+            cg.create_dataset("rates", (2, 2, n_cp, 4), dtype="f8", chunks=(1, 2, n_cp, 4), **_CHECKED)
+            cg.create_dataset("rate_dt", data=np.zeros((2, 2)), chunks=(1, 2), **_CHECKED)
             cg.create_dataset("digest", data=np.array([b"", b""], dtype="S64"), chunks=(1,), **_CHECKED)
             if (scenario.get("time") or {}).get("rtol_time") is not None:
                 cg.create_dataset("past_phi", (2, 2) + ph, dtype="f8", chunks=(1, 2) + ph, **_CHECKED)
@@ -312,8 +318,8 @@ class ResultsWriter:
             k = old._slot()
             d = self.d
             names = _slot_names(self.f["checkpoint"])
-            for name in names:
-                d[f"checkpoint/{name}"][0] = old.f["checkpoint"][name][k]
+            for name in names:    # a format-3 file has no rates: its next step starts from z (no past)
+                d[f"checkpoint/{name}"][0] = old.f["checkpoint"][name][k] if name in old.f["checkpoint"] else 0.0
             d["checkpoint/digest"][0] = _checkpoint_digest(*(d[f"checkpoint/{n}"][0] for n in names)).encode()
             self.slot = 1
         self.n_written = n
@@ -343,6 +349,10 @@ class ResultsWriter:
         f, d, s = self.f, self.d, rec.state
         k = self.slot
         slot = [s.z, s.phi_n, np.array([s.t, s.dt, s.k_out, s.n_steps, s.failed_steps, s.influx], dtype="f8")]
+        if "checkpoint/rates" in d:
+            rates, k_rates = np.zeros((2,) + s.z.shape), len(s.rate_dt)
+            rates[:k_rates] = s.rates[:k_rates] if k_rates else 0.0
+            slot += [rates, np.array([*s.rate_dt, *[0.0] * (2 - k_rates)], dtype="f8")]
         if "checkpoint/past" in d:
             past_phi = np.zeros(d["checkpoint/past_phi"].shape[1:])
             n_past = len(s.past_dt)
@@ -773,5 +783,8 @@ class Results:
             n_past = int(n_past)
             past = dict(past_phi=self._read("checkpoint/past_phi", k)[:n_past],
                         past_dt=(float(h_n), float(h_n1))[:n_past], step_influx=float(step_influx))
+        if "rates" in self.f["checkpoint"]:
+            h = [float(v) for v in self._read("checkpoint/rate_dt", k) if v > 0.0]
+            past.update(rates=self._read("checkpoint/rates", k)[:len(h)], rate_dt=tuple(h))
         return TransientState(float(t), self._read("checkpoint/z", k), self._read("checkpoint/phi", k), float(dt),
                               int(k_out), int(n), int(failed), float(influx), **past)

@@ -41,7 +41,9 @@ class TransientState:
     docs/time_integration.md) also needs the past: past_phi (k, E, G), the phi of the k <= 2
     steps before phi_n, newest first; past_dt, the last k accepted step sizes [s], newest
     first; step_influx, the influx of the last accepted step [mol].  Backward Euler leaves
-    them empty."""
+    them empty.  rates (k, n_cp, 4) and rate_dt: the Newton predictor's past
+    (solvers/transient.py), (z_j - z_j-1) / h_j of the k <= 2 last accepted steps and their
+    sizes h_j [s], newest first (None: start from z)."""
 
     t: float
     z: np.ndarray
@@ -54,6 +56,8 @@ class TransientState:
     past_phi: np.ndarray = None
     past_dt: tuple = ()
     step_influx: float = 0.0
+    rates: np.ndarray = None
+    rate_dt: tuple = ()
 
 
 @dataclass
