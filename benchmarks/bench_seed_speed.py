@@ -12,6 +12,7 @@ before/after comparison runs side by side in one invocation on the same machine 
   time per call, medians of --repeats passes after one warm-up pass, with the tangent (want_K)
   and without, for the deterministic schedule (one launch per colour) and the atomic one.
 * seed: `gelshell run examples/scenarios/seed_9_1.toml --quiet --overwrite` as a user types it
+  (with --predictors, once per [solver] predictor, on a copy of the scenario that sets it)
   (figures included) in a subprocess, after one warm-up run that fills the kernel caches: the
   child's wall time and CPU time (user + system, all threads), median of --seed-repeats runs.
 
@@ -20,6 +21,7 @@ Per backend the trees' assembly workers run one after the other and their seed r
 (`cpu_monitor.other_cpu_s`) are recorded: on the shared 2-core VM, compare CPU times.
 
     python benchmarks/bench_seed_speed.py --trees before=/tmp/base after=.
+    python benchmarks/bench_seed_speed.py --skip-assembly --predictors constant quadratic
 
 Writes benchmarks/results/seed_speed<tag>_<hostname>.json.
 """
@@ -133,10 +135,23 @@ def children_cpu():
     return r.ru_utime + r.ru_stime
 
 
-def seed_run(tree, backend, tmp):
-    """`gelshell run` of seed 9.1 from `tree`: (wall s, CPU s of the child)."""
+def scenario_file(tmp, predictor):
+    """The seed 9.1 scenario, or a copy of it in tmp with [solver] predictor set (Newton's start,
+    solvers/transient.py)."""
+    if predictor is None:
+        return SCENARIO
+    text = SCENARIO.read_text()
+    if "[solver]" in text:
+        raise SystemExit(f"{SCENARIO} has a [solver] table: --predictors cannot add one")
+    path = Path(tmp) / f"seed_9_1_{predictor}.toml"
+    path.write_text(text + f'\n[solver]\npredictor = "{predictor}"\n')
+    return path
+
+
+def seed_run(tree, backend, tmp, scenario=SCENARIO):
+    """`gelshell run` of a seed 9.1 scenario from `tree`: (wall s, CPU s of the child)."""
     c0, w0 = children_cpu(), time.perf_counter()
-    subprocess.run([sys.executable, "-m", "gelkernels.cli", "run", str(SCENARIO), "--quiet", "--overwrite",
+    subprocess.run([sys.executable, "-m", "gelkernels.cli", "run", str(scenario), "--quiet", "--overwrite",
                     "--backend", backend, "--results", os.path.join(tmp, "r.h5")],
                    env=_env(tree), check=True, cwd=tmp, stdout=subprocess.DEVNULL)
     return time.perf_counter() - w0, children_cpu() - c0
@@ -149,6 +164,9 @@ def main():
     ap.add_argument("--repeats", type=int, default=5, help="timed passes over the recorded calls")
     ap.add_argument("--seed-repeats", type=int, default=3, help="timed gelshell runs per tree and backend")
     ap.add_argument("--skip-seed", action="store_true")
+    ap.add_argument("--skip-assembly", action="store_true", help="only the gelshell runs (a change outside the kernels)")
+    ap.add_argument("--predictors", nargs="+", choices=["constant", "linear", "quadratic"],
+                    help="seed runs of every tree with each [solver] predictor (labels tree:predictor)")
     ap.add_argument("--tag", default="")
     ap.add_argument("--worker")
     ap.add_argument("--out")
@@ -161,6 +179,8 @@ def main():
     with cpu_monitor(monitor):
         for b in a.backends:
             for label, tree in trees.items():
+                if a.skip_assembly:
+                    break
                 results[label][b]["assembly"] = r = assembly(tree, b, a.repeats)
                 print(f"{label} {b}: assembly with tangent {r['deterministic_tangent']['cpu_ms']:.2f} ms CPU "
                       f"(atomic {r['atomic_tangent']['cpu_ms']:.2f}), residual only "
@@ -168,20 +188,23 @@ def main():
             if a.skip_seed:
                 continue
             with tempfile.TemporaryDirectory() as tmp:
-                for label, tree in trees.items():
-                    seed_run(tree, b, tmp)                       # warm the kernel caches
-                runs = {label: [] for label in trees}
+                variants = {(label if p is None else f"{label}:{p}"): (tree, scenario_file(tmp, p))
+                            for label, tree in trees.items() for p in (a.predictors or [None])}
+                for label, (tree, scn) in variants.items():
+                    seed_run(tree, b, tmp, scn)                  # warm the kernel caches
+                runs = {label: [] for label in variants}
                 for _ in range(a.seed_repeats):
-                    for label, tree in trees.items():
-                        runs[label].append(seed_run(tree, b, tmp))
-            for label in trees:
+                    for label, (tree, scn) in variants.items():
+                        runs[label].append(seed_run(tree, b, tmp, scn))
+            for label in runs:
+                results.setdefault(label, {b: {} for b in a.backends})
                 w = [r[0] for r in runs[label]]
                 c = [r[1] for r in runs[label]]
                 results[label][b]["seed"] = {"wall_s": statistics.median(w), "cpu_s": statistics.median(c),
                                              "wall_s_all": w, "cpu_s_all": c}
                 print(f"{label} {b}: gelshell run seed 9.1 wall {statistics.median(w):.2f} s, "
                       f"CPU {statistics.median(c):.2f} s", flush=True)
-    payload = header(benchmark="seed_speed", trees=trees, problem=str(SCENARIO.relative_to(REPO)),
+    payload = header(benchmark="seed_speed", trees=trees, predictors=a.predictors, problem=str(SCENARIO.relative_to(REPO)),
                      repeats=a.repeats, seed_repeats=a.seed_repeats, results=results, cpu_monitor=monitor)
     print("written", write_results("seed_speed" + a.tag, payload))
 

@@ -11,25 +11,34 @@ rtol_time * dt / t_end (error per unit step: the estimates sum to at most rtol_t
 both, each step solves the monolithic (x, mu) system by Newton, output times are hit exactly
 and every accepted step is kept, so a run that must give up returns what it computed.
 
-Newton's start (option `predictor`): "quadratic" (default) extrapolates the quadratic through
-the last three accepted states, z + s r_n + s (s + h_n) (r_n - r_n-1) / (h_n + h_n-1) for a
-step s, with r_k = (z_k - z_k-1) / h_k the rates of the last two steps; "linear" keeps its first
-two terms; "constant" starts from z.  The prescribed values of the new time are set on top.
-Before there are two past steps the order falls to what they allow.  On the seed 9.1 sheet the
-quadratic start saves a quarter of the Newton iterations (192 -> 146; linear: 171;
-docs/performance.md).  A step that fails from the extrapolated state is retried once from the
-last state (z) with the same dt before dt is halved; that retry is counted in
-TransientResult.predictor_fallbacks, not in failed_steps (the step did not fail, its start
-did).  The start changes the iterate only, never the converged tolerance: results agree with
-the "constant" start to the Newton tolerance.
+Newton's start (option `predictor`): "constant" (default) starts from the last state z;
+"quadratic" extrapolates the quadratic through the last three accepted states,
+z + s r_n + s (s + h_n) (r_n - r_n-1) / (h_n + h_n-1) for a step s, with r_k = (z_k - z_k-1) / h_k
+the rates of the last two steps; "linear" keeps its first two terms.  The prescribed values of
+the new time are set on top; before there are two past steps the order falls to what they
+allow.  A step's changes far below the largest of their field (round-off, such as a flat
+sheet's out-of-plane displacement) are not extrapolated (_rate): carried from step to step
+below what Newton resolves, they would grow into an imperfection.  A step that fails from the
+extrapolated state is retried once from z with the same dt before dt is halved; that retry is
+counted in TransientResult.predictor_fallbacks, not in failed_steps (the step did not fail,
+its start did).
+The start changes the iterates, not the tolerance: on the same steps, where the step's
+equilibrium is the one both starts reach, the results agree to the Newton tolerance (with the
+adaptive dt the iteration counts also steer the steps, and the outputs then differ by the time
+discretisation's error); the quadratic start saves a quarter of the Newton iterations of the
+seed 9.1 sheet (192 -> 146; linear 171; docs/time_integration.md).  It is not the default because where several equilibria are near, it can
+reach another one: a pinned flat sheet swelling in its plane (tests/scenarios/small_sheet.toml
+with t_d = 30 s, mu0 = -195869 N mm/mol) came out buckled (|u_z| = 1.5 mm at 180 s) from the
+quadratic start and flat from the constant one, while at mu0 = -195000 and -196500 both starts
+stay flat (docs/time_integration.md).
 
 Checkpoints and restart: `on_step` receives a StepRecord after every accepted step, holding the
 complete step-loop state (TransientState: t, z, phi_n, the step-size controller's next dt, the
 next output index, the counters and the predictor's last two rates and steps) at full
 float64; passing that state back as `start` continues the integration exactly as if it had
 not stopped (bitwise on a deterministic backend: warp:cpu, or taichi:cpu at any thread count
-with the deterministic assembly, docs/architecture.md); for BDF2 the state carries the two previous phi histories, step sizes
-and the last step's influx.
+with the deterministic assembly, docs/architecture.md); for BDF2 the state carries the two
+previous phi histories, step sizes and the last step's influx.
 """
 import math
 from dataclasses import dataclass, field, replace
@@ -81,7 +90,7 @@ class TransientOptions:
     easy_iterations: int = 5
     newton: NewtonOptions = field(default_factory=lambda: NewtonOptions(rtol=1e-9))
     rtol_time: float = None
-    predictor: str = "quadratic"
+    predictor: str = "constant"
 
     def __post_init__(self):
         if self.predictor not in PREDICTORS:
@@ -95,6 +104,7 @@ class TransientOptions:
 
 RTOL_TIME = (1e-8, 0.1)     # allowed range of TransientOptions.rtol_time
 PREDICTORS = {"constant": 0, "linear": 1, "quadratic": 2}   # TransientOptions.predictor: its order
+RATE_FLOOR = 1e-6     # changes of a step below this fraction of its field's largest are not extrapolated (_rate)
 # BDF2 step controller (F8.1): with e = est * t_end / step (error per unit step),
 # new step = step * clip(SAFETY * (rtol / e)^(1/2), SHRINK, GROW_MAX);
 # GROW_MAX < 1 + sqrt(2) keeps variable-step BDF2 zero-stable.
@@ -146,6 +156,20 @@ def _bdf2_error(step, phi, phi_n, past_phi, past_dt):
     l0 = (h + h1 + h2) * (h + h1) / ((h1 + h2) * h1)
     pred = l0 * phi_n + l1 * past_phi[0] + l2 * past_phi[1]
     return float(np.max(c_b / (c_b - c_p) * np.abs(phi - pred) / phi))
+
+
+def _rate(z_new, z, step):
+    """The predictor's rate (z_new - z) / step of an accepted step, with the changes below
+    RATE_FLOOR of the largest change of their field (the displacement columns x, y, z together;
+    mu) set to zero: a change that small is round-off or Newton tolerance, not motion.
+    Extrapolated, it would be carried into the next step's start below what Newton resolves and
+    accumulate from step to step: a flat sheet's out-of-plane displacement, zero by symmetry,
+    grew from 1e-18 to 1e-13 mm over 10 steps, enough to seed buckling where the flat state is
+    unstable (module docstring)."""
+    d = z_new - z
+    for f in (d[:, :3], d[:, 3:]):          # views: the fields of the state (StateLayout)
+        f[np.abs(f) <= RATE_FLOOR * np.abs(f).max(initial=0.0)] = 0.0
+    return d / step
 
 
 def _predict(z, step, rates, rate_dt, order):
@@ -268,7 +292,7 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
                 dt = min(step * factor, dt_max)
         else:
             res.influx += model.influx(R)           # mu-rows are time-integrated (mol)
-        rates, rate_dt, plain = [(trial - z) / step] + rates[:1], [step] + rate_dt[:1], False
+        rates, rate_dt, plain = [_rate(trial, z, step)] + rates[:1], [step] + rate_dt[:1], False
         z, t = trial, t + step
         phi_n = model.history()
         res.step_log.append((t, step, log.iterations))

@@ -20,16 +20,27 @@ from .scenario_util import EXAMPLES, ROOT, SMALL, load_dict, write
 
 
 def _bdf2_scenario(tmp_path):
-    """The small sheet with [time] rtol_time: error-controlled BDF2 (F8.1); dt_max keeps > 100 steps."""
+    """The small sheet with [time] rtol_time: error-controlled BDF2 (F8.1); dt_max keeps > 100 steps;
+    Newton from the quadratic extrapolation ([solver] predictor), whose past the checkpoint carries."""
     d = load_dict(SMALL)
     d["time"]["rtol_time"] = 1e-4
+    d["solver"] = {"predictor": "quadratic"}
     return write(d, tmp_path / "small_bdf2.toml")
 
 
-@pytest.mark.parametrize("bdf2", [False, True], ids=["backward-euler", "bdf2"])
-def test_start_state_continues_bitwise(tmp_path, bdf2):
+def _quadratic_scenario(tmp_path):
+    """The small sheet with Newton from the quadratic extrapolation of the last steps."""
+    d = load_dict(SMALL)
+    d["solver"] = {"predictor": "quadratic"}
+    return write(d, tmp_path / "small_quadratic.toml")
+
+
+@pytest.mark.parametrize("bdf2, quadratic", [(False, False), (False, True), (True, True)],
+                         ids=["backward-euler", "backward-euler-quadratic-start", "bdf2"])
+def test_start_state_continues_bitwise(tmp_path, bdf2, quadratic):
     """warp:cpu (deterministic): stop after step 40, continue from its state -> same result."""
-    scn = load_scenario(str(_bdf2_scenario(tmp_path) if bdf2 else SMALL))
+    scn = load_scenario(str(_bdf2_scenario(tmp_path) if bdf2 else _quadratic_scenario(tmp_path) if quadratic
+                            else SMALL))
     m = build_model(scn, backend="warp:cpu")
     kw = transient_arguments(scn)
     states = []
@@ -38,6 +49,7 @@ def test_start_state_continues_bitwise(tmp_path, bdf2):
     s = states[40]
     assert s.n_steps == 41 and 0 < s.k_out < len(kw["output_times"])
     assert (len(s.past_dt) == 2) == bdf2 and full.info["integrator"] == ("bdf2" if bdf2 else "backward_euler")
+    assert len(s.rate_dt) == 2 and s.rates.shape == (2,) + s.z.shape
     rest = solve_transient(m, start=s, **kw)
     assert rest.completed
     assert rest.step_log == full.step_log[41:]
@@ -75,9 +87,9 @@ def _kill_after(cmd, path, n_steps, cwd):
 
 @pytest.mark.parametrize("spec, extra, bdf2", [("warp:cpu", [], False), ("taichi:cpu", ["--threads", "2"], False),
                                                ("warp:cpu", [], True)],
-                         ids=["warp-cpu", "taichi-cpu-2threads", "warp-cpu-bdf2"])
+                         ids=["warp-cpu", "taichi-cpu-2threads-quadratic-start", "warp-cpu-bdf2"])
 def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra, bdf2):
-    scen = str(_bdf2_scenario(tmp_path) if bdf2 else SMALL)
+    scen = str(_bdf2_scenario(tmp_path) if bdf2 else _quadratic_scenario(tmp_path) if extra else SMALL)
     ref, cut = tmp_path / "ref.h5", tmp_path / "cut.h5"
     base = ["--backend", spec, *extra, "--quiet", "--no-figures"]
     r = subprocess.run(_cli("run", scen, "--results", str(ref), *base), env=ENV, cwd=tmp_path,
@@ -117,6 +129,7 @@ def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra, bdf2
         assert np.array_equal(ca.z, cb.z) and np.array_equal(ca.phi_n, cb.phi_n) and ca.dt == cb.dt
         assert ca.past_dt == cb.past_dt and len(ca.past_dt) == (2 if bdf2 else 0)
         assert np.array_equal(ca.past_phi, cb.past_phi) and ca.step_influx == cb.step_influx
+        assert np.array_equal(ca.rates, cb.rates) and ca.rate_dt == cb.rate_dt and len(ca.rate_dt) == 2
     # a completed file is left alone by --restart
     r = subprocess.run(_cli("run", scen, "--results", str(cut), "--restart", *base), env=ENV, cwd=tmp_path,
                        capture_output=True, text=True, timeout=300)
@@ -149,3 +162,19 @@ def test_killed_static_run_keeps_its_finished_steps(tmp_path):
     ref = solve_static(m, lfs)
     for x, xr in zip(xs, ref.states):
         assert np.abs(x - xr).max() <= 1e-12 * np.abs(xr).max()
+
+
+def test_restart_reads_a_stored_scenario_without_newer_settings():
+    """A results file written before a setting existed (e.g. [solver] predictor, results format 3)
+    is compared with its defaults filled in: it continues; a real difference is still refused."""
+    from types import SimpleNamespace
+
+    from gelkernels.scenario.run import RestartError, _check_same_scenario
+
+    scn = load_scenario(str(SMALL))
+    stored = scn.to_dict()
+    del stored["solver"]["predictor"]
+    _check_same_scenario(SimpleNamespace(scenario=stored, path="old.h5"), scn)
+    stored["material"]["chi"] = 0.3
+    with pytest.raises(RestartError, match="differs in: material"):
+        _check_same_scenario(SimpleNamespace(scenario=stored, path="old.h5"), scn)

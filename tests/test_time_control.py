@@ -69,10 +69,10 @@ def _iterations(res):
 
 def test_extrapolated_starts_agree_and_save_iterations(backend):
     """Newton's start (solvers/transient.py): on fixed 40 s steps the extrapolated starts
-    ("quadratic", the default, and "linear") and the last state ("constant") converge to the
+    ("quadratic" and "linear") and the last state ("constant", the default) converge to the
     same states to the Newton tolerance, and each order of extrapolation needs fewer Newton
     iterations than the one below it."""
-    assert TransientOptions().predictor == "quadratic"
+    assert TransientOptions().predictor == "constant"
     runs = {p: solve_transient(strip(backend), T_END, output_times=OUTS, dt0=40.0, dt_max=40.0, predictor=p)
             for p in ("quadratic", "linear", "constant")}
     const = runs["constant"]
@@ -118,3 +118,29 @@ def test_failed_extrapolated_step_is_retried_from_the_last_state(backend):
         assert any("retrying from the last state" in s for s in said) == fallback, said
     with pytest.raises(ValueError, match="predictor"):
         TransientOptions(predictor="cubic")
+
+
+def test_scenario_predictor_reaches_the_solver(tmp_path):
+    """[solver] predictor of a gel_transient scenario is solve_transient's (the small sheet:
+    fewer Newton iterations, the same outputs to the tolerance); other kinds refuse anything but
+    'constant' with a one-line error naming the field."""
+    from gelkernels.scenario import ScenarioError, build_model, load_scenario, transient_arguments
+
+    from .scenario_util import EXAMPLES, SMALL, load_dict, write
+
+    runs = {}
+    for p in ("constant", "quadratic"):
+        d = load_dict(SMALL)
+        d["solver"] = {"predictor": p}
+        scn = load_scenario(str(write(d, tmp_path / f"{p}.toml")))
+        kw = transient_arguments(scn)
+        assert kw["predictor"] == p
+        runs[p] = solve_transient(build_model(scn, backend="warp:cpu"), **kw)
+    a, b = runs["quadratic"], runs["constant"]
+    assert a.completed and b.completed and _iterations(a) < _iterations(b)
+    for za, zb in zip(a.states, b.states):
+        assert np.abs(za[:, :3] - zb[:, :3]).max() <= 1e-9 * 4.0         # mm, on a 4 mm sheet
+    d = load_dict(EXAMPLES / "scordelis_lo.toml")
+    d.setdefault("solver", {})["predictor"] = "linear"
+    with pytest.raises(ScenarioError, match="solver.predictor: 'linear' applies to gel_transient runs only"):
+        load_scenario(str(write(d, tmp_path / "shell.toml")))

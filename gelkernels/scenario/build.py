@@ -207,4 +207,4 @@ def transient_arguments(scn):
     tp = scn.time
     return dict(t_end=tp.t_end, output_times=tp.output_times or [tp.t_end], dt0=tp.dt0, dt_min=tp.dt_min,
                 dt_max=tp.dt_max, grow=tp.grow, easy_iterations=tp.easy_iterations, rtol_time=tp.rtol_time,
-                linear_solver=scn.solver.linear, newton=newton_options(scn))
+                linear_solver=scn.solver.linear, newton=newton_options(scn), predictor=scn.solver.predictor)

@@ -58,10 +58,22 @@ def results_path(scn, results=None):
     return os.fspath(results) if results else os.path.join(scn.output.directory, scn.results_name)
 
 
+def _stored_scenario(old):
+    """The scenario a results file stores, as this version writes it: validated again, so that
+    settings added since with their defaults (e.g. [solver] predictor) read as what the old run
+    did; the stored dict itself where it no longer validates."""
+    from .schema import parse_scenario
+
+    try:
+        return parse_scenario(old.scenario).to_dict()
+    except (ValueError, TypeError):     # ScenarioError: a file of another version, compared as stored
+        return old.scenario
+
+
 def _check_same_scenario(old, scn):
-    new = scn.to_dict()
-    diff = sorted(k for k in set(old.scenario) | set(new)
-                  if k not in ("output", "backend", "inverse") and old.scenario.get(k) != new.get(k))
+    new, stored = scn.to_dict(), _stored_scenario(old)
+    diff = sorted(k for k in set(stored) | set(new)
+                  if k not in ("output", "backend", "inverse") and stored.get(k) != new.get(k))
     if diff:
         raise RestartError(f"restart: {old.path} was written by a different scenario (differs in: "
                            f"{', '.join(diff)}); run without --restart to start over")

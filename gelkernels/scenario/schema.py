@@ -730,6 +730,11 @@ class SolverSettings(_Model):
     newton_max_iter: Optional[int] = Field(default=None, ge=1, le=200, description=(
         f"Newton iterations per solve (default {NewtonOptions.max_iter})"))
     line_search: bool = False
+    predictor: Literal["constant", "linear", "quadratic"] = Field(default=_TIME.predictor, description=(
+        "Newton's start of each transient step: the last state (constant), or the linear or quadratic "
+        "extrapolation of the last steps (about a quarter fewer Newton iterations on seed 9.1; it can "
+        "reach another equilibrium where several are near, e.g. a flat sheet that may buckle; "
+        "solvers/transient.py)"))
 
 
 class BackendSettings(_Model):
@@ -821,6 +826,13 @@ class _ScenarioBase(_Model):
     output: Output = Field(default_factory=Output)
     fields: FieldsTable = Field(default_factory=FieldsTable, description=(
         "material fields: [fields.<parameter>] tables (docs/scenarios.md)"))
+
+    @model_validator(mode="after")
+    def _predictor_of_transients(self):
+        if self.solver.predictor != "constant" and getattr(self, "kind", None) != "gel_transient":
+            raise ValueError(f"solver.predictor: {self.solver.predictor!r} applies to gel_transient runs only "
+                             "(allowed here: 'constant')")
+        return self
 
     def to_dict(self):
         """Plain JSON-compatible dict (the form stored in results files)."""
