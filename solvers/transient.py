@@ -158,16 +158,18 @@ def _bdf2_error(step, phi, phi_n, past_phi, past_dt):
     return float(np.max(c_b / (c_b - c_p) * np.abs(phi - pred) / phi))
 
 
-def _rate(z_new, z, step):
+def _rate(z_new, z, step, n_cp):
     """The predictor's rate (z_new - z) / step of an accepted step, with the changes below
-    RATE_FLOOR of the largest change of their field (the displacement columns x, y, z together;
-    mu) set to zero: a change that small is round-off or Newton tolerance, not motion.
+    RATE_FLOOR of the largest change of their field (of the first n_cp rows, the control points:
+    the displacement columns x, y, z together, and mu; the rows after them, a multi-patch
+    model's Lagrange multipliers, together) set to zero: a change that small is round-off or
+    Newton tolerance, not motion.
     Extrapolated, it would be carried into the next step's start below what Newton resolves and
     accumulate from step to step: a flat sheet's out-of-plane displacement, zero by symmetry,
     grew from 1e-18 to 1e-13 mm over 10 steps, enough to seed buckling where the flat state is
     unstable (module docstring)."""
     d = z_new - z
-    for f in (d[:, :3], d[:, 3:]):          # views: the fields of the state (StateLayout)
+    for f in (d[:n_cp, :3], d[:n_cp, 3:], d[n_cp:]):     # views: the fields of the state (StateLayout)
         f[np.abs(f) <= RATE_FLOOR * np.abs(f).max(initial=0.0)] = 0.0
     return d / step
 
@@ -292,7 +294,8 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
                 dt = min(step * factor, dt_max)
         else:
             res.influx += model.influx(R)           # mu-rows are time-integrated (mol)
-        rates, rate_dt, plain = [_rate(trial, z, step)] + rates[:1], [step] + rate_dt[:1], False
+        rates, rate_dt = [_rate(trial, z, step, getattr(model, "n_cp", len(z)))] + rates[:1], [step] + rate_dt[:1]
+        plain = False
         z, t = trial, t + step
         phi_n = model.history()
         res.step_log.append((t, step, log.iterations))

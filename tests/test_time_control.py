@@ -144,3 +144,47 @@ def test_scenario_predictor_reaches_the_solver(tmp_path):
     d.setdefault("solver", {})["predictor"] = "linear"
     with pytest.raises(ScenarioError, match="solver.predictor: 'linear' applies to gel_transient runs only"):
         load_scenario(str(write(d, tmp_path / "shell.toml")))
+
+
+def _split_sheet(backend):
+    """A 2 x 1 mm sheet as two patches joined by Lagrange multipliers (rows after the control
+    points of the state), pinned at one end, solvent at the other."""
+    from gelkernels.model.materials import Gel
+    from gelkernels.model.multipatch import MultiPatchGelModel
+    from gelkernels.nurbs.split import split_patch
+
+    m = MultiPatchGelModel(split_patch(rectangle(2.0, 1.0, nx=4, ny=2), "u", 0.5), Gel(0.1, 0.1), 0.2,
+                           backend=backend)
+    m.fix((0, "u0"), "xyz")
+    m.solvent_contact((1, "u1"))
+    return m
+
+
+def _stack(backend):
+    """Two members of the strip, mu0 = 0 and -1e5 N mm/mol, as one block-diagonal model."""
+    from gelkernels.model.stacked import StackedGelModel
+
+    members = []
+    for mu0 in (0.0, -1.0e5):
+        m = GelModel(rectangle(10.0, 2.0, nx=6, ny=1), seed_gel(), 1.0, mu0=mu0, backend=backend)
+        m.fix("u0", "xyz")
+        m.fix_nodes(np.arange(m.disc.n_nodes), "z")
+        m.solvent_contact("u1")
+        members.append(m)
+    return StackedGelModel(members)
+
+
+@pytest.mark.parametrize("build", [_split_sheet, _stack], ids=["multipatch-multipliers", "stacked"])
+def test_quadratic_start_on_multipatch_and_stacked_models(backend, build):
+    """The extrapolated start on a state with multiplier rows (a multi-patch sheet) and on a
+    stacked batch: on fixed steps the same states as the constant start to the Newton tolerance,
+    in fewer Newton iterations."""
+    runs = {p: solve_transient(build(backend), 300.0, output_times=[100.0, 300.0], dt0=20.0, dt_max=20.0, predictor=p)
+            for p in ("quadratic", "constant")}
+    a, b = runs["quadratic"], runs["constant"]
+    assert a.completed and b.completed and a.predictor_fallbacks == 0
+    assert [s[:2] for s in a.step_log] == [s[:2] for s in b.step_log]
+    for za, zb in zip(a.states, b.states):
+        assert np.abs(za[:, :3] - zb[:, :3]).max() <= 1e-8 * max(1.0, np.abs(zb[:, :3]).max())
+        assert np.abs(za[:, 3] - zb[:, 3]).max() <= 1e-8 * np.abs(zb[:, 3]).max()
+    assert _iterations(a) < _iterations(b), (_iterations(a), _iterations(b))
