@@ -26,8 +26,8 @@ The start changes the iterates, not the tolerance: on the same steps, where the 
 equilibrium is the one both starts reach, the results agree to the Newton tolerance (with the
 adaptive dt the iteration counts also steer the steps, and the outputs then differ by the time
 discretisation's error); the quadratic start saves a quarter of the Newton iterations of the
-seed 9.1 sheet (192 -> 146; linear 171; docs/time_integration.md).  It is not the default because where several equilibria are near, it can
-reach another one: a pinned flat sheet swelling in its plane (tests/scenarios/small_sheet.toml
+seed 9.1 sheet (192 -> 146; linear 171; docs/time_integration.md).  It is not the default
+because where several equilibria are near, it can reach another one: a pinned flat sheet swelling in its plane (tests/scenarios/small_sheet.toml
 with t_d = 30 s, mu0 = -195869 N mm/mol) came out buckled (|u_z| = 1.5 mm at 180 s) from the
 quadratic start and flat from the constant one, while at mu0 = -195000 and -196500 both starts
 stay flat (docs/time_integration.md).
