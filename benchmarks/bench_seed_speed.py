@@ -165,8 +165,8 @@ def main():
     ap.add_argument("--seed-repeats", type=int, default=3, help="timed gelshell runs per tree and backend")
     ap.add_argument("--skip-seed", action="store_true")
     ap.add_argument("--skip-assembly", action="store_true", help="only the gelshell runs (a change outside the kernels)")
-    ap.add_argument("--predictors", nargs="+", choices=["constant", "linear", "quadratic"],
-                    help="seed runs of every tree with each [solver] predictor (labels tree:predictor)")
+    ap.add_argument("--predictors", nargs="+", help=("seed runs of every tree with each [solver] predictor "
+                                                     "(labels tree:predictor; the scenario's schema checks the names)"))
     ap.add_argument("--tag", default="")
     ap.add_argument("--worker")
     ap.add_argument("--out")
@@ -197,7 +197,7 @@ def main():
                     for label, (tree, scn) in variants.items():
                         runs[label].append(seed_run(tree, b, tmp, scn))
             for label in runs:
-                results.setdefault(label, {b: {} for b in a.backends})
+                results.setdefault(label, {name: {} for name in a.backends})
                 w = [r[0] for r in runs[label]]
                 c = [r[1] for r in runs[label]]
                 results[label][b]["seed"] = {"wall_s": statistics.median(w), "cpu_s": statistics.median(c),

@@ -224,6 +224,7 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
     past_phi, past_dt, step_influx = [], [], 0.0     # the BDF2 program's past (F8.1), newest first
     rates, rate_dt, plain = [], [], False   # the predictor's past, newest first; retry from z (module docstring)
     order = PREDICTORS[prog.predictor]
+    n_cp = getattr(model, "n_cp", model.state_layout.n_nodes)     # control-point rows of the state (_rate)
     if start is None:
         z, phi_n = model.initial_state()
         t, dt, k_out, n_steps = 0.0, float(dt0), 0, 0
@@ -294,8 +295,7 @@ def solve_transient(model, t_end, output_times=None, dt0=None, dt_min=None, dt_m
                 dt = min(step * factor, dt_max)
         else:
             res.influx += model.influx(R)           # mu-rows are time-integrated (mol)
-        rates, rate_dt = [_rate(trial, z, step, getattr(model, "n_cp", len(z)))] + rates[:1], [step] + rate_dt[:1]
-        plain = False
+        rates, rate_dt, plain = [_rate(trial, z, step, n_cp)] + rates[:1], [step] + rate_dt[:1], False
         z, t = trial, t + step
         phi_n = model.history()
         res.step_log.append((t, step, log.iterations))

@@ -13,10 +13,10 @@ from solvers.transient import TransientOptions, solve_transient
 T_END, OUTS = 1200.0, [600.0, 1200.0]
 
 
-def strip(backend):
+def strip(backend, mu0=0.0):
     """10 mm x 2 mm x 1 mm seed-gel strip, 6 x 1 quadratic elements: clamped (xyz) at u0, flat
-    (z fixed everywhere), solvent at u1 (mu_bar(t), t_d = 300 s)."""
-    m = GelModel(rectangle(10.0, 2.0, nx=6, ny=1), seed_gel(), 1.0, backend=backend)
+    (z fixed everywhere), solvent at u1 (mu_bar(t), t_d = 300 s, environment mu0)."""
+    m = GelModel(rectangle(10.0, 2.0, nx=6, ny=1), seed_gel(), 1.0, mu0=mu0, backend=backend)
     m.fix("u0", "xyz")
     m.fix_nodes(np.arange(m.disc.n_nodes), "z")
     m.solvent_contact("u1")
@@ -164,14 +164,7 @@ def _stack(backend):
     """Two members of the strip, mu0 = 0 and -1e5 N mm/mol, as one block-diagonal model."""
     from gelkernels.model.stacked import StackedGelModel
 
-    members = []
-    for mu0 in (0.0, -1.0e5):
-        m = GelModel(rectangle(10.0, 2.0, nx=6, ny=1), seed_gel(), 1.0, mu0=mu0, backend=backend)
-        m.fix("u0", "xyz")
-        m.fix_nodes(np.arange(m.disc.n_nodes), "z")
-        m.solvent_contact("u1")
-        members.append(m)
-    return StackedGelModel(members)
+    return StackedGelModel([strip(backend, mu0) for mu0 in (0.0, -1.0e5)])
 
 
 @pytest.mark.parametrize("build", [_split_sheet, _stack], ids=["multipatch-multipliers", "stacked"])

@@ -351,7 +351,8 @@ class ResultsWriter:
         slot = [s.z, s.phi_n, np.array([s.t, s.dt, s.k_out, s.n_steps, s.failed_steps, s.influx], dtype="f8")]
         if "checkpoint/rates" in d:
             rates, k_rates = np.zeros((2,) + s.z.shape), len(s.rate_dt)
-            rates[:k_rates] = s.rates[:k_rates] if k_rates else 0.0
+            if k_rates:
+                rates[:k_rates] = s.rates
             slot += [rates, np.array([*s.rate_dt, *[0.0] * (2 - k_rates)], dtype="f8")]
         if "checkpoint/past" in d:
             past_phi = np.zeros(d["checkpoint/past_phi"].shape[1:])

@@ -32,7 +32,7 @@ from . import limits
 from gelkernels.model.materials import Gel
 from solvers.continuation import FALLBACKS, ContinuationOptions
 from solvers.newton import NewtonOptions
-from solvers.transient import RTOL_TIME, TransientOptions
+from solvers.transient import PREDICTORS, RTOL_TIME, TransientOptions
 
 _TIME = TransientOptions()        # the solver's defaults of the time program
 _ARC = ContinuationOptions(1.0)   # the path following's defaults ([continuation])
@@ -730,7 +730,7 @@ class SolverSettings(_Model):
     newton_max_iter: Optional[int] = Field(default=None, ge=1, le=200, description=(
         f"Newton iterations per solve (default {NewtonOptions.max_iter})"))
     line_search: bool = False
-    predictor: Literal["constant", "linear", "quadratic"] = Field(default=_TIME.predictor, description=(
+    predictor: Literal[tuple(PREDICTORS)] = Field(default=_TIME.predictor, description=(
         "Newton's start of each transient step: the last state (constant), or the linear or quadratic "
         "extrapolation of the last steps (about a quarter fewer Newton iterations on seed 9.1; it can "
         "reach another equilibrium where several are near, e.g. a flat sheet that may buckle; "
@@ -826,13 +826,6 @@ class _ScenarioBase(_Model):
     output: Output = Field(default_factory=Output)
     fields: FieldsTable = Field(default_factory=FieldsTable, description=(
         "material fields: [fields.<parameter>] tables (docs/scenarios.md)"))
-
-    @model_validator(mode="after")
-    def _predictor_of_transients(self):
-        if self.solver.predictor != "constant" and getattr(self, "kind", None) != "gel_transient":
-            raise ValueError(f"solver.predictor: {self.solver.predictor!r} applies to gel_transient runs only "
-                             "(allowed here: 'constant')")
-        return self
 
     def to_dict(self):
         """Plain JSON-compatible dict (the form stored in results files)."""
@@ -1387,6 +1380,9 @@ def _cross_checks(s):
     g = s.geometry
     if isinstance(g, NurbsPatch):
         errs += _patch_net_problems(g, s.mesh.degree, "geometry")
+    if s.solver.predictor != "constant" and not isinstance(s, GelScenario):
+        errs.append(("solver.predictor", f"{s.solver.predictor!r} applies to gel_transient runs only "
+                                         "(allowed here: 'constant')"))
     if isinstance(s, GelScenario):
         tp = s.time
         outs = tp.output_times or [tp.t_end]
