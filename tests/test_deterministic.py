@@ -1,14 +1,20 @@
 """Deterministic assembly (gelkernels/model/colouring.py, issue 17): elements of one colour share
 no control point, so a colour-by-colour, point-by-point schedule adds every contribution in a
 fixed order: repeated assemblies on a multi-threaded backend are bitwise equal, and agree with
-the atomic one-launch schedule to round-off."""
+the atomic one-launch schedule to round-off.  The points schedule (one thread per element and
+point into a buffer, gathered colour by colour: kernels/gather.py) sums in the same order, so it
+is bitwise equal to the colour schedule, also for elements that list a merged control point twice
+and when the buffer is cut into chunks."""
+import pytest
 import numpy as np
 
 from gelkernels.backends import get_backend
-from gelkernels.model.assembly import GelAssembler, schedule
+from gelkernels.model import assembly
+from gelkernels.model.assembly import GelAssembler, PointBuffer, assembly_mode, schedule
 from gelkernels.model.colouring import element_colours
 from gelkernels.model.discretization import discretize
-from gelkernels.model.materials import Gel, Section
+from gelkernels.model.materials import Gel, SaintVenantKirchhoff, Section
+from gelkernels.model.multipatch import MultiPatchGelModel, MultiPatchModel
 from gelkernels.model.sparsity import build_block_pattern
 from gelkernels.nurbs.geometry import cylindrical_panel, disk_collapsed_centre
 
@@ -31,7 +37,7 @@ def _assembler(backend, mode):
     d = discretize(cylindrical_panel(10.0, 8.0, 40.0, n_u=8, n_v=8))
     pat = build_block_pattern(d.conn, d.n_nodes, block=4)
     asm = GelAssembler(d, GEL, Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999), get_backend(backend), pat)
-    asm.launches = schedule(asm.backend, d.conn, d.n_nodes, mode)
+    asm.launches = schedule(asm.backend, d.conn, d.n_nodes, mode, npt=d.wq.shape[1], block=4)
     rng = np.random.default_rng(0)
     x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
     mu = GEL.mu_free(0.3) + 1e5 * rng.standard_normal(d.n_nodes)
@@ -51,3 +57,84 @@ def test_repeated_assemblies_are_bitwise_equal(backend):
     Ra, Ka = atomic.assemble(x, mu, 10.0, True)
     assert np.abs(Ra - out[0][0]).max() <= 1e-13 * np.abs(Ra).max()
     assert np.abs(Ka - out[0][1]).max() <= 1e-13 * np.abs(Ka).max()
+
+
+def _bitwise_on_schedules(asm, conn, n_nodes, assemble, slots=None):
+    """Assemble with the colour schedule, then the points schedule (its buffer of `slots`):
+    returns both results."""
+    npt, block = asm.disc.wq.shape[1], asm.pattern.block
+    out = []
+    for mode in ("colours", "points"):
+        asm.launches = schedule(asm.backend, conn, n_nodes, mode, npt=npt, block=block)
+        if slots is not None and mode == "points":
+            asm.launches.points = PointBuffer(asm.backend, conn, [np.asarray(c) for c in _classes(conn, n_nodes)],
+                                              npt, block, slots=slots)
+        asm._recorded.clear()
+        out.append(assemble())
+    return out
+
+
+def _classes(conn, n_nodes):
+    from gelkernels.model.colouring import colour_classes
+    return colour_classes(conn, n_nodes)
+
+
+@pytest.mark.parametrize("slots", [None, 36 * 36 * 9 * 5])
+def test_points_schedule_equals_colours_bitwise(backend, slots):
+    """Gel panel (64 elements): R and K of the points schedule equal the colour schedule's bit for
+    bit, in one chunk and in chunks of 5 elements (colours of 7-8 elements cut into parts);
+    the residual-only assembly too."""
+    asm, x, mu, d = _assembler(backend, "colours")
+
+    def both():
+        asm.set_history(np.full(d.wq.shape, 0.35))
+        R, K = asm.assemble(x, mu, 10.0, True)
+        asm.set_history(np.full(d.wq.shape, 0.35))
+        return R, K, asm.assemble(x, mu, 10.0, False)[0], asm.phi
+
+    (R0, K0, r0, p0), (R1, K1, r1, p1) = _bitwise_on_schedules(asm, d.conn, d.n_nodes, both, slots)
+    if slots is not None:
+        assert len(asm.launches.points.chunks) > 9
+    assert np.array_equal(R0, R1) and np.array_equal(K0, K1) and np.array_equal(r0, r1) and np.array_equal(p0, p1)
+    assert np.abs(K0).max() > 0 and np.abs(R0).max() > 0
+
+
+def test_points_schedule_with_merged_control_points(backend):
+    """Collapsed-centre disks, one patch: the merged centre makes the first ring of elements list
+    one control point three times (checked), whose entries the gather sums in the element
+    kernel's order: shell (3 dofs per node, SVK) and gel (4) bitwise equal to the colour schedule."""
+    disk = disk_collapsed_centre(5.0, p=2, q=2, n_u=8, n_v=4)
+    shell = MultiPatchModel([disk], SaintVenantKirchhoff(1.0e4, 0.3), Section(0.1, 3), backend=backend)
+    conn = shell.disc.conn
+    assert any(len(set(row)) < len(row) for row in conn)
+    rng = np.random.default_rng(1)
+    x = shell.disc.X + 0.02 * rng.standard_normal(shell.disc.X.shape)
+    asm = shell.assembler
+    (R0, K0), (R1, K1) = _bitwise_on_schedules(asm, conn, shell.disc.n_nodes, lambda: asm.assemble(x))
+    assert np.array_equal(R0, R1) and np.array_equal(K0, K1) and np.abs(K0).max() > 0
+
+    gel = MultiPatchGelModel([disk], GEL, 1.0, backend=backend)
+    g = gel.assembler
+    xg = gel.disc.X * 1.2 + 0.005 * np.random.default_rng(1).standard_normal(gel.disc.X.shape)
+    mu = GEL.mu_free(0.3) + 1e3 * np.random.default_rng(2).standard_normal(gel.disc.n_nodes)
+
+    def gel_assembly():
+        g.set_history(np.full(gel.disc.wq.shape, 0.35))
+        return g.assemble(xg, mu, 10.0, True)
+
+    (R0, K0), (R1, K1) = _bitwise_on_schedules(g, gel.disc.conn, gel.disc.n_nodes, gel_assembly)
+    assert np.array_equal(R0, R1) and np.array_equal(K0, K1)
+
+
+def test_assembly_mode_by_device(monkeypatch):
+    """'deterministic' is the points schedule on CUDA and the colours on the CPU; a bad mode
+    names the variable."""
+    monkeypatch.delenv("GELSHELL_ASSEMBLY", raising=False)
+    assert assembly_mode(None, "cuda") == "points" and assembly_mode(None, "cpu") == "colours"
+    assert assembly_mode("atomic", "cuda") == "atomic"
+    monkeypatch.setenv("GELSHELL_ASSEMBLY", "points")
+    assert assembly_mode(None, "cpu") == "points"
+    monkeypatch.setenv("GELSHELL_ASSEMBLY", "bogus")
+    with pytest.raises(ValueError, match="GELSHELL_ASSEMBLY"):
+        assembly_mode()
+    assert assembly.POINT_BUFFER_SLOTS >= 2 ** 20

@@ -10,7 +10,8 @@ from .lang import build_namespace
 
 #: neutral source modules, in dependency order: those of a law's kernel set, and of the
 #: law-free set (surface loads only)
-MODULES = ("layout", "point_laws", "thickness", "element", "local_solve", "gel", "shell", "loads", "sensitivity")
+MODULES = ("layout", "point_laws", "thickness", "element", "gather", "local_solve", "gel", "shell", "loads",
+           "sensitivity")
 LOAD_MODULES = ("layout", "element", "loads")
 
 #: law name -> (point law, its domain function) in point_laws.py

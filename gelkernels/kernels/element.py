@@ -8,7 +8,8 @@ b22, b12); their first variations for control point A form the 6x3 matrix D_A
 (`node_variation`); the tangent block of a pair (A, B) is D_A^T Psi_qq D_B + sum_p Psi_q[p]
 d2 q_p/du_A du_B (`pair_tangent`, docs/kernels.md).  Contributions go straight into the fixed CSR
 pattern (row pointer per dof, neighbour slot per element node pair) by `scatter_add`: plain adds
-in the deterministic schedule, atomic adds otherwise.  The internal
+in a colour's launch, atomic adds in one launch over all elements, or stores into a buffer per
+(element, point) that `gather_points` (gather.py) sums into the pattern in a fixed order.  The internal
 tangent is symmetric (K_BA = K_AB^T), so the element kernels evaluate `pair_tangent` for the
 pairs b >= a only and add its transpose for (b, a) (`add_block`).
 """
@@ -151,25 +152,52 @@ def dof_slot(rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, i: int, 
 
 
 @func
-def scatter_add(K: nd1, s: int, v: f64, owned: int):
-    """K[s] += v: a plain add where the launch's threads own the entries they write (owned != 0:
-    the deterministic schedule, whose colours share no control point, so no two threads of one
-    launch add into one entry; docs/architecture.md, "Deterministic assembly"), else an atomic
-    add.  Plain adds spare Taichi's CPU threads a compare-and-swap loop per float64 add."""
-    if owned != 0:
-        K[s] = K[s] + v
+def scatter_add(K: nd1, s: int, v: f64, target: int):
+    """Add v at slot s of K by the schedule's target (model/assembly.py, docs/architecture.md,
+    "Deterministic assembly"): 0 an atomic add into the CSR arrays; 1 a plain add (a colour's
+    launch, whose threads never share an entry: no compare-and-swap loop per float64 add on
+    Taichi's CPU threads); 2 a store into the point buffer, where every slot belongs to one
+    (element, point) thread and is written once (`entry_slot`, `row_slot`)."""
+    if target == 2:
+        K[s] = v
     else:
-        atomic_add(K, s, v)
+        if target == 1:
+            K[s] = K[s] + v
+        else:
+            atomic_add(K, s, v)
 
 
 @func
-def add_block(K: nd1, rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, blk: int, Kab: mat33, owned: int):
+def row_slot(conn: ni2, e: int, a: int, i: int, blk: int, target: int, item: int, nit: int) -> int:
+    """Slot of residual row blk*A+i (A = conn[e, a]): the global row, or in the point buffer
+    (target 2) the local row (blk*a+i) of point item `item` of `nit` (local-row-major, so that
+    neighbouring threads write neighbouring slots)."""
+    s = blk * conn[e, a] + i
+    if target == 2:
+        s = (blk * a + i) * nit + item
+    return s
+
+
+@func
+def entry_slot(rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, i: int, j: int, blk: int, target: int,
+               item: int, nit: int) -> int:
+    """Slot of tangent entry (row blk*A+i, column blk*B+j) of element e's node pair (a, b): the
+    CSR data index (dof_slot), or in the point buffer (target 2) the local entry
+    ((blk*a+i) * nen*blk + blk*b+j) of point item `item` of `nit`."""
+    s = dof_slot(rowptr, kpos, conn, e, a, b, i, blk) + j
+    if target == 2:
+        s = ((blk * a + i) * (conn.shape[1] * blk) + blk * b + j) * nit + item
+    return s
+
+
+@func
+def add_block(K: nd1, rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, blk: int, Kab: mat33,
+              target: int, item: int, nit: int):
     """Add the 3x3 displacement block Kab into the rows of node a, columns of node b (block size
-    blk; owned: scatter_add)."""
+    blk; target, item, nit: scatter_add, entry_slot)."""
     for i in range(3):
-        s0 = dof_slot(rowptr, kpos, conn, e, a, b, i, blk)
         for j in range(3):
-            scatter_add(K, s0 + j, Kab[i, j], owned)
+            scatter_add(K, entry_slot(rowptr, kpos, conn, e, a, b, i, j, blk, target, item, nit), Kab[i, j], target)
 
 
 @func

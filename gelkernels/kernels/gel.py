@@ -17,8 +17,8 @@ from .lang import (NL, f64, func, grid, kernel, lay3, lay6, laymat, layprm, layv
                    mat63, nd1, nd2, nd3, nd4, ni1, ni2, ni3, prmvec, qmat, transpose, vec3, vec6)
 from .local_solve import integrate_frame, ldl, ldl_forward, ldl_solve, solve_phi_frame
 from .layout import GRAD, HESS, PF_A, PF_S, PRM_DIFF, PRM_OMEGA, PRM_RT, PRM_TD, Q_PHI
-from .element import (add_block, bending_resultant, dof_slot, hessian_times, node_frame, node_variation, pair_tangent,
-                      pf_vec, point_frame, point_material, scatter_add, strain_gradient)
+from .element import (add_block, bending_resultant, entry_slot, hessian_times, node_frame, node_variation,
+                      pair_tangent, pf_vec, point_frame, point_material, row_slot, scatter_add, strain_gradient)
 from .thickness import layer_params
 
 BLK = 4
@@ -205,31 +205,36 @@ def node_coupling(P: qmat, DA: mat63, Na: f64, ga: vec3, c1: layvec, mobs: lay3,
 
 @func
 def add_gel_block(K: nd1, rowptr: ni1, kpos: ni3, conn: ni2, e: int, a: int, b: int, w: f64, Kab: mat33,
-                  DB: mat63, CA: mat43, Nb: f64, mob: f64, owned: int):
+                  DB: mat63, CA: mat43, Nb: f64, mob: f64, target: int, item: int, nit: int):
     """Add the 4x4 block of the pair (a, b), weight w: K_xx = Kab (weighted), K_x mu = w x_A N_B,
-    K_mu x = w D_B^T u_A, K_mu mu = w s_A N_B + mob (weighted; CA = node_coupling of a; owned:
-    element.scatter_add)."""
-    add_block(K, rowptr, kpos, conn, e, a, b, BLK, Kab, owned)
+    K_mu x = w D_B^T u_A, K_mu mu = w s_A N_B + mob (weighted; CA = node_coupling of a; target,
+    item, nit: element.scatter_add, element.entry_slot)."""
+    add_block(K, rowptr, kpos, conn, e, a, b, BLK, Kab, target, item, nit)
     for i in range(3):
-        scatter_add(K, dof_slot(rowptr, kpos, conn, e, a, b, i, BLK) + 3, w * CA[2, i] * Nb, owned)
+        scatter_add(K, entry_slot(rowptr, kpos, conn, e, a, b, i, 3, BLK, target, item, nit), w * CA[2, i] * Nb,
+                    target)
     mux = transpose(DB) @ vec6(CA[0, 0], CA[0, 1], CA[0, 2], CA[1, 0], CA[1, 1], CA[1, 2])
-    s3 = dof_slot(rowptr, kpos, conn, e, a, b, 3, BLK)
     for j in range(3):
-        scatter_add(K, s3 + j, w * mux[j], owned)
-    scatter_add(K, s3 + 3, w * CA[3, 0] * Nb + mob, owned)
+        scatter_add(K, entry_slot(rowptr, kpos, conn, e, a, b, 3, j, BLK, target, item, nit), w * mux[j], target)
+    scatter_add(K, entry_slot(rowptr, kpos, conn, e, a, b, 3, 3, BLK, target, item, nit), w * CA[3, 0] * Nb + mob,
+                target)
 
 
 @kernel
 def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2, ref: nd3,
                  phi_n: nd2, phi_it: nd2, status: nd2, prm: nd3, sq: nd2, lam0: f64,
                  dt: f64, want_K: int, rowptr: ni1, kpos: ni3, R: nd1, K: nd1,
-                 elems: ni1, owned: int):
+                 elems: ni1, split: int, target: int):
     """Residual and (want_K != 0) tangent of the coupled (x, mu) gel shell (F5-F7, F5.1), added into
-    R, K (plain adds where owned != 0, element.scatter_add); phi_it (warm start in, solution out;
-    E x G * NL) and status (1 solved, 0 no admissible root) per point."""
-    for t in grid(elems.shape[0]):
-        e = elems[t]
-        for g in range(wq.shape[1]):
+    R, K by `target` (element.scatter_add; threads, points and items as shell.assemble_shell);
+    phi_it (warm start in, solution out; E x G * NL) and status (1 solved, 0 no admissible root)
+    per point."""
+    for t in grid(elems.shape[0] * split):
+        n = elems.shape[0]
+        e = elems[t % n]
+        nit = n * split
+        for k in range(wq.shape[1] // split):
+            g = t // n + k
             pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
             w = pf[PF_S, 1]
             mp = point_material(prm, e, g)
@@ -258,14 +263,14 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
             ainv = vec3(aq[1], aq[0], -aq[2]) / (aq[0] * aq[1] - aq[2] * aq[2])
             Hr = bending_resultant(pf, P)
             for a in range(conn.shape[1]):
-                A = conn[e, a]
                 DA = node_variation(pf, dR, ddR, e, g, a)
                 ra = transpose(DA) @ strain_gradient(P)
                 for i in range(3):
-                    scatter_add(R, BLK * A + i, w * ra[i], owned)
+                    scatter_add(R, row_slot(conn, e, a, i, BLK, target, t, nit), w * ra[i], target)
                 Na = Rb[e, g, a]
                 ga = vec3(dR[e, g, a, 0], dR[e, g, a, 1], 0.0)
-                scatter_add(R, BLK * A + 3, w * (Na * storage + ga[0] * fl[0, 0] + ga[1] * fl[1, 0]), owned)
+                scatter_add(R, row_slot(conn, e, a, 3, BLK, target, t, nit),
+                            w * (Na * storage + ga[0] * fl[0, 0] + ga[1] * fl[1, 0]), target)
                 if want_K != 0:
                     SA = hessian_times(Pc, DA)
                     FA = node_frame(pf, Hr, P, dR, ddR, e, g, a)
@@ -279,8 +284,8 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
                         # the mobility block ga . M gb of K_mu mu, symmetric in (a, b)
                         mob = w * m_pt * (ga[0] * (ainv[0] * gb[0] + ainv[2] * gb[1])
                                           + ga[1] * (ainv[2] * gb[0] + ainv[1] * gb[1]))
-                        add_gel_block(K, rowptr, kpos, conn, e, a, b, w, Kab, DB, CA, Nb, mob, owned)
+                        add_gel_block(K, rowptr, kpos, conn, e, a, b, w, Kab, DB, CA, Nb, mob, target, t, nit)
                         if b > a:
                             CB = node_coupling(P, DB, Nb, gb, c1, mobs, fl, dphi_dmu, dphi_dq)
                             add_gel_block(K, rowptr, kpos, conn, e, b, a, w, transpose(Kab), DA, CB, Na, mob,
-                                          owned)
+                                          target, t, nit)

@@ -21,47 +21,116 @@ from .colouring import colour_classes
 from .materials import n_layers, point_parameters
 from .state import LocalSolveError
 
-MODES = ("deterministic", "atomic")
+MODES = ("deterministic", "colours", "points", "atomic")
+
+#: most float64 slots of the tangent's point buffer (the points schedule): 2**25 (256 MiB); a
+#: mesh whose (element, point) items need more is gathered in chunks of whole colours
+POINT_BUFFER_SLOTS = 2 ** 25
 
 
-def assembly_mode(mode=None):
-    """The assembly mode: 'deterministic' (default: one launch per element colour, bitwise
-    reproducible for any thread count and device) or 'atomic' (one launch over all elements,
-    contributions in whatever order the threads run); from the argument, else GELSHELL_ASSEMBLY."""
+def assembly_mode(mode=None, device="cpu"):
+    """The schedule of the assembling kernels, from the argument, else GELSHELL_ASSEMBLY (default
+    'deterministic'): 'colours' (one launch per element colour, one thread per element running
+    its points in order), 'points' (one thread per (element, point) into a buffer, summed into
+    the pattern colour by colour in the same fixed order: `gather_points`), both bitwise
+    reproducible for any thread count; 'deterministic' is 'points' on a CUDA device (a colour's
+    launch has too few threads to fill it) and 'colours' on the CPU; 'atomic' (one launch over
+    all elements, contributions added in whatever order the threads run)."""
     mode = mode or os.environ.get("GELSHELL_ASSEMBLY", "deterministic")
     if mode not in MODES:
         raise ValueError(f"assembly mode: {mode!r} is not one of {MODES} (GELSHELL_ASSEMBLY)")
+    if mode == "deterministic":
+        mode = "points" if device == "cuda" else "colours"
     return mode
 
 
 class Schedule(list):
-    """The element lists of an assembling kernel's launches (schedule); `owned`: whether the
-    threads of one launch never write the same entry (colours: their elements share no control
-    point), so that the kernels may add without atomics (kernels/element.py, scatter_add)."""
+    """The element lists of an assembling kernel's launches (schedule): the colours, or all
+    elements at once; `target` the element kernels' scatter target (kernels/element.py,
+    scatter_add: 1 plain adds where the lists are colours, 0 atomic adds); `points` the point
+    buffer of the points schedule (PointBuffer) or None.  Kernels without a scatter target
+    (surface loads, adjoint loads) run on the lists."""
 
-    def __init__(self, launches, owned):
+    def __init__(self, launches, target, points=None):
         super().__init__(launches)
-        self.owned = bool(owned)
+        self.target = int(target)
+        self.points = points
 
 
-def schedule(backend, conn, n_nodes, mode=None):
-    """The element lists of an assembling kernel's launches: one thread per listed element, which
-    runs its quadrature points in order (model/colouring.py): deterministic: one launch per
-    colour (owned entries: plain adds); atomic: one launch over all elements (atomic adds)."""
-    if assembly_mode(mode) == "atomic":
-        return Schedule([backend.array(np.arange(conn.shape[0], dtype=np.int32))], owned=False)
-    return Schedule([backend.array(c) for c in colour_classes(conn, n_nodes)], owned=True)
+class PointBuffer:
+    """The points schedule of one connectivity (docs/architecture.md, "Deterministic assembly"):
+    the colours' elements in colour order, cut into chunks of whole colours (a colour larger than
+    a chunk is cut into parts, which share no control point either) of at most
+    POINT_BUFFER_SLOTS / (npt nd^2) elements; per chunk its colours' (start, count); the first
+    local occurrence of each element's control points and whether an element repeats one; the
+    buffers Rp (nd nit) and Kp (nd^2 nit) of the largest chunk (nd = nen block dofs per element,
+    nit = its elements times npt points)."""
+
+    def __init__(self, backend, conn, classes, npt, block, slots=None):
+        conn = np.asarray(conn)
+        E, nen = conn.shape
+        nd = nen * block
+        cap = max(1, (POINT_BUFFER_SLOTS if slots is None else slots) // (npt * nd * nd))
+        chunks, cur, segs = [], [], []
+        for c in classes:
+            for part in (c[i:i + cap] for i in range(0, len(c), cap)):
+                if cur and sum(map(len, cur)) + len(part) > cap:
+                    chunks.append((cur, segs))
+                    cur, segs = [], []
+                segs.append((sum(map(len, cur)), len(part)))
+                cur.append(part)
+        if cur:
+            chunks.append((cur, segs))
+        self.chunks = [(backend.array(np.concatenate(parts).astype(np.int32)), segs) for parts, segs in chunks]
+        most = max((sum(map(len, parts)) for parts, _ in chunks), default=1)
+        same = conn[:, :, None] == conn[:, None, :]
+        first = np.argmax(same, axis=2).astype(np.int32)
+        self.first = backend.array(first)
+        self.dup = backend.array((first != np.arange(nen)).any(axis=1).astype(np.int32))
+        self.npt, self.block = int(npt), int(block)
+        self.Rp = backend.zeros(nd * most * npt)
+        self.Kp = backend.zeros(nd * nd * most * npt)
+
+
+def schedule(backend, conn, n_nodes, mode=None, npt=None, block=None):
+    """The element lists of an assembling kernel's launches (assembly_mode): colours: one launch
+    per colour (plain adds); points (given the points per element `npt` and the pattern's dofs per
+    node `block`; else as colours): the colours' lists plus a PointBuffer; atomic: one launch over
+    all elements (atomic adds)."""
+    mode = assembly_mode(mode, getattr(backend, "device", "cpu"))
+    if mode == "atomic":
+        return Schedule([backend.array(np.arange(conn.shape[0], dtype=np.int32))], target=0)
+    classes = colour_classes(conn, n_nodes)
+    lists = [backend.array(c) for c in classes]
+    if mode == "points" and npt is not None and block is not None:
+        return Schedule(lists, target=1, points=PointBuffer(backend, conn, classes, npt, block))
+    return Schedule(lists, target=1)
 
 
 def launch_scheduled(kernels, name, launches, args, cache=None):
-    """Launch kernel `name` once per element list of `launches` (schedule) with `args` by name
-    (`cache`: the caller's recorded launches, KernelSet.launch); a kernel with an `owned`
-    argument gets 1 only from a Schedule that says so (any other list of element lists: 0,
-    atomic adds)."""
-    if "owned" in kernels.arguments(name):
-        args = {**args, "owned": 1 if getattr(launches, "owned", False) else 0}
-    for elems in launches:
-        kernels.launch(name, cache, **args, elems=elems)
+    """Launch kernel `name` on the schedule `launches` with `args` by name (`cache`: the caller's
+    recorded launches, KernelSet.launch).  A kernel with a scatter `target` (the shell and gel
+    elements) gets the Schedule's target, one thread per element and point list (any other list
+    of element lists: atomic adds), or on a points schedule one thread per (element, point) of
+    each chunk into the point buffer, gathered colour by colour into args' R and K
+    (kernels/gather.py); any other kernel runs once per list with elems."""
+    if "target" not in kernels.arguments(name):
+        for elems in launches:
+            kernels.launch(name, cache, **args, elems=elems)
+        return
+    pb = getattr(launches, "points", None)
+    if pb is None:
+        target = getattr(launches, "target", 0)
+        for elems in launches:
+            kernels.launch(name, cache, **args, elems=elems, split=1, target=target)
+        return
+    into = {**args, "R": pb.Rp, "K": pb.Kp}
+    for elems, segs in pb.chunks:
+        kernels.launch(name, cache, **into, elems=elems, split=pb.npt, target=2)
+        for lo, n in segs:
+            kernels.launch("gather_points", cache, conn=args["conn"], rowptr=args["rowptr"], kpos=args["kpos"],
+                           first=pb.first, dup=pb.dup, elems=elems, lo=lo, n=n, npt=pb.npt, blk=pb.block,
+                           want_K=args["want_K"], Rp=pb.Rp, Kp=pb.Kp, R=args["R"], K=args["K"])
 
 
 class _Uploaded:
@@ -84,7 +153,7 @@ class _Uploaded:
             conn=b.array(disc.conn), Rb=b.array(disc.R), dR=b.array(disc.dR), ddR=b.array(disc.ddR),
             wq=b.array(disc.wq), ref=b.array(disc.ref), prm=b.array(self.params), sq=b.array(section.thickness_rule()),
             rowptr=b.array(pattern.rowptr), kpos=b.array(pattern.kpos), lam0=float(section.lambda0))
-        self.launches = schedule(b, disc.conn, disc.n_nodes)
+        self.launches = schedule(b, disc.conn, disc.n_nodes, npt=G, block=pattern.block)
         self._x = b.array(disc.X)
         self._Rv = b.zeros(pattern.ndof)
         self._Kv = b.zeros(pattern.nnz)
@@ -127,7 +196,7 @@ class _Uploaded:
         pool = {**self._tables, "x": self._x, "R": self._Rv, "K": self._Kv, **args}
         if "elems" in names:
             launch_scheduled(self.kernels, name, self.launches,
-                             {n: pool[n] for n in names if n not in ("elems", "owned")}, self._recorded)
+                             {n: pool[n] for n in names if n not in ("elems", "split", "target")}, self._recorded)
         else:
             self.kernels.launch(name, **{n: pool[n] for n in names})   # fresh arrays per call: not recorded
 
