@@ -30,6 +30,12 @@
 #   lean-warp    (carries .wc)  unpack Warp; Warp's gpu tests; seed 9.1 on warp:cuda
 #   lean-base    (carries .wd)  keep cuDSS's first part; the cudss figures' baselines (as cudss-more)
 #   lean-cudss   (carries .we)  as cudss, the Newton iteration on taichi:cuda only
+# The points schedule (deterministic on CUDA since 2026-12-22), three calls back to back:
+#   points-taichi (carries .wa) install; Taichi's gpu tests; seed 9.1 on taichi:cuda, points then
+#                               colours; assembly on taichi:cuda, points and colours
+#   points-wb     (carries .wb) keep Warp's first part
+#   points-warp   (carries .wc) unpack Warp; Warp's gpu tests of the element kernels and the
+#                               transient; seed 9.1 on warp:cuda, points then atomic; assembly
 # The cudss stages run after taichi and warp (they use /tmp/site); their cudss steps skip with a
 # one-line reason where cuDSS cannot load.  GELSHELL_GPU_N (default 200) sets the sheet's n.
 # Every step has its own time limit, so each call stays well inside the device's 10 minutes.
@@ -50,8 +56,9 @@ quiet() { grep -v "^Warp\|^   \|Module\|^\[Taichi\]"; }
 START=/tmp/gpu_stage_start.$$; touch "$START"
 save() { find "$REPO"/benchmarks/results -name '*gpu*.json' -newer "$START" -exec cp {} "$OUT"/ \; 2>/dev/null; }
 step() { local t=$1; shift; echo "== $* (limit ${t}s)"; timeout "$t" "$@" 2>&1 | quiet; save; }
-gpu_tests() {   # the whole pytest output in $OUT/pytest_<backend>.txt, its end in the log
-    timeout "$2" python3 -m pytest -q -s -m gpu -k "$1" -p no:cacheprovider tests/test_gpu.py 2>&1 \
+gpu_tests() {   # $1 name, $2 limit, $3 -k expression (default $1): the whole pytest output in
+    # $OUT/pytest_<name>.txt, its end in the log
+    timeout "$2" python3 -m pytest -q -s -m gpu -k "${3:-$1}" -p no:cacheprovider tests/test_gpu.py 2>&1 \
         | grep -v "^Warp\|Module" > "$OUT/pytest_$1.txt"
     tail -40 "$OUT/pytest_$1.txt"
 }
@@ -188,6 +195,30 @@ lean-warp)
     ;;
 lean-base)
     cudss_baselines 150 90
+    ;;
+points-taichi)
+    install_taichi
+    gpu_tests taichi 160
+    cd benchmarks
+    step 100 python3 bench_seed_forward.py --configs taichi:cuda --repeats 3 --tag _gpu_taichi_points
+    GELSHELL_ASSEMBLY=colours step 60 python3 bench_seed_forward.py --configs taichi:cuda --repeats 1 \
+        --tag _gpu_taichi_colours
+    step 60 python3 bench_assembly.py --configs taichi:cuda --sizes 10 20 64 256 512 --repeats 3 \
+        --tag _gpu_taichi_points
+    GELSHELL_ASSEMBLY=colours step 40 python3 bench_assembly.py --configs taichi:cuda --sizes 10 20 64 256 \
+        --repeats 3 --tag _gpu_taichi_colours
+    ;;
+points-wb)
+    cp .wb/warp.part.aa /tmp/
+    ;;
+points-warp)
+    unpack_warp
+    gpu_tests warp 200 "warp and (gel_coupled or gel_transient or shell_neo)"
+    cd benchmarks
+    step 90 python3 bench_seed_forward.py --configs warp:cuda --repeats 3 --tag _gpu_warp_points
+    GELSHELL_ASSEMBLY=atomic step 50 python3 bench_seed_forward.py --configs warp:cuda --repeats 1 \
+        --tag _gpu_warp_atomic
+    step 60 python3 bench_assembly.py --configs warp:cuda --sizes 10 20 64 256 --repeats 3 --tag _gpu_warp_points
     ;;
 lean-cudss)
     cudss_figures 120 3 taichi:cuda/cudss
