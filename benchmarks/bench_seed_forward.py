@@ -5,6 +5,7 @@ from an empty kernel cache, so the first run includes compilation) and records i
 time steps and Newton iterations from the example's JSON.
 
     python benchmarks/bench_seed_forward.py --configs taichi:cpu warp:cpu taichi:cuda warp:cuda
+    python benchmarks/bench_seed_forward.py --configs warp:cuda --linear cudss
 
 Writes benchmarks/results/seed_forward<tag>_<hostname>.json.
 """
@@ -20,11 +21,12 @@ import time
 from _common import REPO, cpu_monitor, fresh_kernel_caches, header, write_results
 
 
-def run_once(spec, out):
+def run_once(spec, out, linear=None):
     name, _, device = spec.partition(":")
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(REPO / "examples" / "seed_9_1_sheet.py"), "--backend", name,
-                           "--device", device or "cpu", "--out", out], capture_output=True, text=True)
+                           "--device", device or "cpu", "--out", out] + (["--linear", linear] if linear else []),
+                          capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"{spec} failed:\n{proc.stderr[-3000:]}")
@@ -38,6 +40,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--configs", nargs="+", default=["taichi:cpu", "warp:cpu"])
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--linear", default=None, help="the example's --linear (default: the scenario's, direct)")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     os.environ.setdefault("GELSHELL_TAICHI_LOG", "error")
@@ -46,9 +49,9 @@ def main():
         runs, monitor = [], {}
         with cpu_monitor(monitor), fresh_kernel_caches(), tempfile.TemporaryDirectory() as out:
             for _ in range(args.repeats):
-                runs.append(run_once(spec, out))
+                runs.append(run_once(spec, out, args.linear))
         warm = runs[1:] or runs
-        row = {"config": spec, "runs": runs, "cold_process_wall_s": runs[0]["process_wall_s"],
+        row = {"config": spec, "linear": args.linear or "direct", "runs": runs, "cold_process_wall_s": runs[0]["process_wall_s"],
                "median_solve_wall_s": statistics.median(r["solve_wall_s"] for r in warm),
                "cpu_monitor": monitor}
         configs.append(row)

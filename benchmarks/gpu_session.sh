@@ -36,6 +36,10 @@
 #   points-wb     (carries .wb) keep Warp's first part
 #   points-warp   (carries .wc) unpack Warp; Warp's gpu tests of the element kernels and the
 #                               transient; seed 9.1 on warp:cuda, points then atomic; assembly
+# Seed 9.1 with cuDSS for the Newton solves, five calls back to back:
+#   seed-a (carries .wa) install; points-wb (.wb); seed-c (.wc) unpack Warp; seed-d (.wd) keep
+#   cuDSS's first part; seed-cudss (.we) install cuDSS; seed 9.1 on warp:cuda with cudss and with
+#   direct (SuperLU on the host), and on taichi:cuda with cudss
 # The cudss stages run after taichi and warp (they use /tmp/site); their cudss steps skip with a
 # one-line reason where cuDSS cannot load.  GELSHELL_GPU_N (default 200) sets the sheet's n.
 # Every step has its own time limit, so each call stays well inside the device's 10 minutes.
@@ -210,6 +214,24 @@ points-taichi)
     ;;
 points-wb)
     cp .wb/warp.part.aa /tmp/
+    ;;
+seed-a)
+    install_taichi
+    ;;
+seed-c)
+    unpack_warp
+    ;;
+seed-d)
+    cp .wd/cudss.part.aa /tmp/
+    ;;
+seed-cudss)
+    install_cudss || echo "cudss: the archive did not join or unpack"
+    if cudss_ready; then
+        cd benchmarks
+        step 120 python3 bench_seed_forward.py --configs warp:cuda --linear cudss --repeats 3 --tag _gpu_warp_cudss
+        step 40 python3 bench_seed_forward.py --configs warp:cuda --repeats 2 --tag _gpu_warp_direct
+        step 60 python3 bench_seed_forward.py --configs taichi:cuda --linear cudss --repeats 2 --tag _gpu_taichi_cudss
+    fi
     ;;
 points-warp)
     unpack_warp

@@ -28,7 +28,8 @@ def build(backend, device, n1=None, n2=None):
 def main(argv=None):
     ap = example_parser(__doc__)
     a = ap.parse_args(argv)
-    return run_seed(build(a.backend, a.device), seed_scenario("seed_9_1"), PAPER, a.out, build=build)[0]
+    return run_seed(build(a.backend, a.device), seed_scenario("seed_9_1"), PAPER, a.out, build=build,
+                    linear=a.linear)[0]
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ def main(argv=None):
     ap = example_parser(__doc__)
     a = ap.parse_args(argv)
     return run_seed(build(a.backend, a.device), seed_scenario("seed_9_2"), PAPER, a.out, v_line=0.0, xlabel="x / (L/2)",
-                    build=build)[0]
+                    build=build, linear=a.linear)[0]
 
 
 if __name__ == "__main__":

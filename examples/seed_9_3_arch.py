@@ -31,7 +31,7 @@ def main(argv=None):
     ap = example_parser(__doc__)
     a = ap.parse_args(argv)
     m = build(a.backend, a.device)
-    rc, res = run_seed(m, seed_scenario("seed_9_3"), PAPER, a.out, extra=midspan_rise, build=build)
+    rc, res = run_seed(m, seed_scenario("seed_9_3"), PAPER, a.out, extra=midspan_rise, build=build, linear=a.linear)
     for t, w in zip(res.times, midspan_rise(m, res)["midspan_rise_mm"]):
         print(f"t = {t / 3600:.0f} h: midspan rise {w:.3f} mm ({w / RISE:.1f} x delta)")
     return rc

@@ -13,17 +13,22 @@ from gelkernels.io.progress import StepBar
 from gelkernels.nurbs.element_data import element_basis
 from gelkernels.scenario import transient_arguments
 from gelkernels.units import J_PER_MOL
+from solvers.cudss import CuDSSUnavailable
 from solvers.transient import solve_transient
 
 
 def example_parser(doc):
-    """The examples' command line: --backend, --device (default: GELSHELL_BACKEND or taichi:cpu)
-    and --out (output folder); callers may add their own arguments."""
+    """The examples' command line: --backend, --device (default: GELSHELL_BACKEND or taichi:cpu),
+    --linear (the Newton steps' linear solver, default the scenario's [solver] linear) and --out
+    (output folder); callers may add their own arguments."""
     import argparse
 
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--backend", default=None)
     ap.add_argument("--device", default=None)
+    ap.add_argument("--linear", default=None, choices=("direct", "amg", "cudss", "auto"),
+                    help="linear solver of the Newton steps (solvers/linear.py, solvers/cudss.py; "
+                         "default: the scenario's [solver] linear)")
     ap.add_argument("--out", default="out")
     return ap
 
@@ -89,22 +94,28 @@ def steady_state(build, backend, device):
             "J_median": float(1 / np.median(phi)), "steps": len(res.step_log)}
 
 
-def run_seed(m, scn, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, build=None):
+def run_seed(m, scn, paper, out_dir, v_line=0.5, xlabel="X1/H", extra=None, build=None, linear=None):
     """Run model m of scenario scn with the scenario's time program (6 h, outputs at 1, 2, 4,
     5, 6 h for the seed cases); write <name>.json, <name>_profiles.png and <name>_shapes.png;
-    with `build` (the example's model builder) also its steady state.
+    with `build` (the example's model builder) also its steady state; `linear` replaces the
+    scenario's linear solver.
 
     `extra(m, res)` may return more fields for the JSON.  Returns (exit code, TransientResult)."""
     name = scn.name
     kw = transient_arguments(scn)
+    if linear is not None:
+        kw["linear_solver"] = linear
     hours = [t / 3600.0 for t in kw["output_times"]]
     t0 = time.perf_counter()
-    with StepBar(kw["t_end"], name) as bar:           # the progress bar of gelshell run
-        res = solve_transient(m, **kw, on_step=bar)
+    try:
+        with StepBar(kw["t_end"], name) as bar:       # the progress bar of gelshell run
+            res = solve_transient(m, **kw, on_step=bar)
+    except CuDSSUnavailable as exc:                   # --linear cudss without a GPU: one line, no traceback
+        raise SystemExit(f"error: {exc}") from None
     wall = time.perf_counter() - t0
     os.makedirs(out_dir, exist_ok=True)
     phi_free = brentq(m.material.mu_free, 1e-6, 1 - 1e-9, xtol=1e-15)
-    out = {**res.info, "completed": res.completed, "message": res.message, "wall_s": wall,
+    out = {**res.info, "linear_solver": kw["linear_solver"], "completed": res.completed, "message": res.message, "wall_s": wall,
            "steps": len(res.step_log), "newton_total": int(sum(s[2] for s in res.step_log)),
            "mu_i_J_per_mol": m.mu_i / J_PER_MOL,
            "equilibrium_free_swelling": {"phi": phi_free, "lambda": phi_free ** (-1 / 3)},

@@ -46,3 +46,20 @@ def test_quadrature_grid_is_the_deformed_surface(backend):
     u, v = np.unique(np.round(uv[:, 0], 12)), np.unique(np.round(uv[:, 1], 12))
     ref = m.deformed_surface(z[:, :3]).evaluate(u[:, None], v[None, :]).reshape(grid.shape)
     assert np.abs(grid - ref).max() < 1e-12
+
+
+def test_linear_option_reaches_the_solver(tmp_path):
+    """`--linear` replaces the scenario's linear solver: cudss without CuPy ends the example with
+    its one-line reason (no traceback) before any output is written."""
+    import importlib.util
+
+    import pytest
+
+    import seed_9_1_sheet
+    if importlib.util.find_spec("cupy") is not None:
+        pytest.skip("CuPy is importable here: the run would not be refused")
+    with pytest.raises(SystemExit, match="linear solver 'cudss' is unavailable"):
+        seed_9_1_sheet.main(["--backend", "warp", "--linear", "cudss", "--out", str(tmp_path / "o")])
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit):
+        seed_9_1_sheet.example_parser("x\n").parse_args(["--linear", "umfpack"])
