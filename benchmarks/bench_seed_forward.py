@@ -40,23 +40,32 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--configs", nargs="+", default=["taichi:cpu", "warp:cpu"])
     ap.add_argument("--repeats", type=int, default=2)
-    ap.add_argument("--linear", default=None, help="the example's --linear (default: the scenario's, direct)")
+    ap.add_argument("--linear", nargs="+", default=["direct"],
+                    help="the example's --linear, one or several: per configuration the first runs "
+                         "cold, then each takes its turn in every warm round (default: direct)")
     ap.add_argument("--tag", default="")
     args = ap.parse_args()
     os.environ.setdefault("GELSHELL_TAICHI_LOG", "error")
     configs = []
     for spec in args.configs:
-        runs, monitor = [], {}
+        runs, monitor = {lin: [] for lin in args.linear}, {}
         with cpu_monitor(monitor), fresh_kernel_caches(), tempfile.TemporaryDirectory() as out:
-            for _ in range(args.repeats):
-                runs.append(run_once(spec, out, args.linear))
-        warm = runs[1:] or runs
-        row = {"config": spec, "linear": args.linear or "direct", "runs": runs, "cold_process_wall_s": runs[0]["process_wall_s"],
-               "median_solve_wall_s": statistics.median(r["solve_wall_s"] for r in warm),
-               "cpu_monitor": monitor}
-        configs.append(row)
-        print(f"{spec}: solve {row['median_solve_wall_s']:.2f} s (cold process {row['cold_process_wall_s']:.1f} s), "
-              f"{runs[-1]['steps']} steps, {runs[-1]['newton_total']} Newton iterations", flush=True)
+            runs[args.linear[0]].append(run_once(spec, out, args.linear[0]))
+            for _ in range(max(args.repeats - 1, 1 if len(args.linear) > 1 else 0)):
+                for lin in args.linear:
+                    runs[lin].append(run_once(spec, out, lin))
+        for k, lin in enumerate(args.linear):
+            cold = runs[lin][0] if k == 0 else None
+            warm = runs[lin][1:] if k == 0 else runs[lin]
+            warm = warm or runs[lin]
+            row = {"config": spec, "linear": lin, "runs": runs[lin],
+                   "cold_process_wall_s": cold["process_wall_s"] if cold else None,
+                   "median_solve_wall_s": statistics.median(r["solve_wall_s"] for r in warm),
+                   "cpu_monitor": monitor}
+            configs.append(row)
+            coldtxt = f" (cold process {cold['process_wall_s']:.1f} s)" if cold else ""
+            print(f"{spec} {lin}: solve {row['median_solve_wall_s']:.2f} s{coldtxt}, "
+                  f"{runs[lin][-1]['steps']} steps, {runs[lin][-1]['newton_total']} Newton iterations", flush=True)
     payload = dict(header(benchmark="seed_forward"), problem="examples/seed_9_1_sheet.py (6 h)",
                    timing="solve wall from the example's JSON; first run of each config from an empty "
                           "kernel cache, median over the others", configs=configs)

@@ -228,9 +228,10 @@ seed-cudss)
     install_cudss || echo "cudss: the archive did not join or unpack"
     if cudss_ready; then
         cd benchmarks
-        step 120 python3 bench_seed_forward.py --configs warp:cuda --linear cudss --repeats 3 --tag _gpu_warp_cudss
-        step 40 python3 bench_seed_forward.py --configs warp:cuda --repeats 2 --tag _gpu_warp_direct
-        step 60 python3 bench_seed_forward.py --configs taichi:cuda --linear cudss --repeats 2 --tag _gpu_taichi_cudss
+        step 150 python3 bench_seed_forward.py --configs warp:cuda --linear cudss direct --repeats 3 \
+            --tag _gpu_warp_cudss
+        step 70 python3 bench_seed_forward.py --configs taichi:cuda --linear cudss direct --repeats 2 \
+            --tag _gpu_taichi_cudss
     fi
     ;;
 points-warp)
