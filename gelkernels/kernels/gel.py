@@ -230,11 +230,10 @@ def assemble_gel(x: nd2, mu: nd1, conn: ni2, Rb: nd3, dR: nd4, ddR: nd4, wq: nd2
     phi_it (warm start in, solution out; E x G * NL) and status (1 solved, 0 no admissible root)
     per point."""
     for t in grid(elems.shape[0] * split):
-        n = elems.shape[0]
-        e = elems[t % n]
-        nit = n * split
+        e = elems[t % elems.shape[0]]
+        nit = elems.shape[0] * split
         for k in range(wq.shape[1] // split):
-            g = t // n + k
+            g = t // elems.shape[0] + k
             pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
             w = pf[PF_S, 1]
             mp = point_material(prm, e, g)

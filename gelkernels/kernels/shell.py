@@ -29,11 +29,10 @@ def assemble_shell(x: nd2, conn: ni2, dR: nd4, ddR: nd4, wq: nd2, ref: nd3, phi:
     and its points t // n + k, k < G / split (split 1: all G points; split G: point t // n,
     item t of the point buffer's n G)."""
     for t in grid(elems.shape[0] * split):
-        n = elems.shape[0]
-        e = elems[t % n]
-        nit = n * split
+        e = elems[t % elems.shape[0]]
+        nit = elems.shape[0] * split                  # point items of the launch (split = G)
         for k in range(wq.shape[1] // split):
-            g = t // n + k
+            g = t // elems.shape[0] + k
             pf = point_frame(x, conn, dR, ddR, ref, wq, e, g, lam0)
             w = pf[PF_S, 1]
             P = integrate_frame(pf, history_phi(phi, e, g), point_material(prm, e, g), sq)
