@@ -37,7 +37,7 @@ def _assembler(backend, mode):
     d = discretize(cylindrical_panel(10.0, 8.0, 40.0, n_u=8, n_v=8))
     pat = build_block_pattern(d.conn, d.n_nodes, block=4)
     asm = GelAssembler(d, GEL, Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999), get_backend(backend), pat)
-    asm.launches = schedule(asm.backend, d.conn, d.n_nodes, mode, npt=d.wq.shape[1], block=4)
+    asm.launches = schedule(asm.backend, d.conn, d.n_nodes, mode, npt=d.wq.shape[1], pattern=pat)
     rng = np.random.default_rng(0)
     x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
     mu = GEL.mu_free(0.3) + 1e5 * rng.standard_normal(d.n_nodes)
@@ -62,13 +62,13 @@ def test_repeated_assemblies_are_bitwise_equal(backend):
 def _bitwise_on_schedules(asm, conn, n_nodes, assemble, slots=None):
     """Assemble with the colour schedule, then the points schedule (its buffer of `slots`):
     returns both results."""
-    npt, block = asm.disc.wq.shape[1], asm.pattern.block
+    npt = asm.disc.wq.shape[1]
     out = []
     for mode in ("colours", "points"):
-        asm.launches = schedule(asm.backend, conn, n_nodes, mode, npt=npt, block=block)
+        asm.launches = schedule(asm.backend, conn, n_nodes, mode, npt=npt, pattern=asm.pattern)
         if slots is not None and mode == "points":
             asm.launches.points = PointBuffer(asm.backend, conn, [np.asarray(c) for c in _classes(conn, n_nodes)],
-                                              npt, block, slots=slots)
+                                              npt, asm.pattern, slots=slots)
         asm._recorded.clear()
         out.append(assemble())
     return out
@@ -93,16 +93,19 @@ def test_points_schedule_equals_colours_bitwise(backend, slots):
         return R, K, asm.assemble(x, mu, 10.0, False)[0], asm.phi
 
     (R0, K0, r0, p0), (R1, K1, r1, p1) = _bitwise_on_schedules(asm, d.conn, d.n_nodes, both, slots)
+    assert (asm.launches.points.map is None) == (slots is not None)
     if slots is not None:
         assert len(asm.launches.points.chunks) > 9
     assert np.array_equal(R0, R1) and np.array_equal(K0, K1) and np.array_equal(r0, r1) and np.array_equal(p0, p1)
     assert np.abs(K0).max() > 0 and np.abs(R0).max() > 0
 
 
-def test_points_schedule_with_merged_control_points(backend):
+@pytest.mark.parametrize("slots", [None, 36 * 36 * 9 * 3])
+def test_points_schedule_with_merged_control_points(backend, slots):
     """Collapsed-centre disks, one patch: the merged centre makes the first ring of elements list
     one control point three times (checked), whose entries the gather sums in the element
-    kernel's order: shell (3 dofs per node, SVK) and gel (4) bitwise equal to the colour schedule."""
+    kernel's order: shell (3 dofs per node, SVK) and gel (4) bitwise equal to the colour schedule,
+    by the one-launch map (one chunk) and by the gather per colour (chunks of 3 elements)."""
     disk = disk_collapsed_centre(5.0, p=2, q=2, n_u=8, n_v=4)
     shell = MultiPatchModel([disk], SaintVenantKirchhoff(1.0e4, 0.3), Section(0.1, 3), backend=backend)
     conn = shell.disc.conn
@@ -110,7 +113,8 @@ def test_points_schedule_with_merged_control_points(backend):
     rng = np.random.default_rng(1)
     x = shell.disc.X + 0.02 * rng.standard_normal(shell.disc.X.shape)
     asm = shell.assembler
-    (R0, K0), (R1, K1) = _bitwise_on_schedules(asm, conn, shell.disc.n_nodes, lambda: asm.assemble(x))
+    (R0, K0), (R1, K1) = _bitwise_on_schedules(asm, conn, shell.disc.n_nodes, lambda: asm.assemble(x), slots)
+    assert (asm.launches.points.map is None) == (slots is not None)
     assert np.array_equal(R0, R1) and np.array_equal(K0, K1) and np.abs(K0).max() > 0
 
     gel = MultiPatchGelModel([disk], GEL, 1.0, backend=backend)
@@ -122,7 +126,7 @@ def test_points_schedule_with_merged_control_points(backend):
         g.set_history(np.full(gel.disc.wq.shape, 0.35))
         return g.assemble(xg, mu, 10.0, True)
 
-    (R0, K0), (R1, K1) = _bitwise_on_schedules(g, gel.disc.conn, gel.disc.n_nodes, gel_assembly)
+    (R0, K0), (R1, K1) = _bitwise_on_schedules(g, gel.disc.conn, gel.disc.n_nodes, gel_assembly, slots)
     assert np.array_equal(R0, R1) and np.array_equal(K0, K1)
 
 

@@ -68,3 +68,31 @@ def gather_points(conn: ni2, rowptr: ni1, kpos: ni3, first: ni2, dup: ni1, elems
                                             if first[e, p] == b:
                                                 acc += Kp[((blk * q + i) * nd + blk * p + j) * nit + item]
                     K[s] = acc
+
+
+@kernel
+def gather_mapped(gptr: ni1, gstart: ni1, slot: ni1, nel: int, npt: int, want_K: int, Rp: nd1, Kp: nd1,
+                  R: nd1, K: nd1):
+    """The same sums in one launch for a mesh whose points fit one buffer, by a precomputed map
+    (model/assembly.py, gather_map): thread o adds into residual row o (o < R.shape[0]) or
+    tangent entry o - R.shape[0] its groups of contributions in order, one group per element
+    (colour order), each point by point, inside a point the group's slots in the element
+    kernel's order."""
+    for o in grid(R.shape[0] + want_K * K.shape[0]):
+        nrow = R.shape[0]
+        acc = 0.0
+        if o < nrow:
+            acc = R[o]
+        else:
+            acc = K[o - nrow]
+        for q in range(gptr[o], gptr[o + 1]):
+            for g in range(npt):
+                for m in range(gstart[q], gstart[q + 1]):
+                    if o < nrow:
+                        acc += Rp[slot[m] + g * nel]
+                    else:
+                        acc += Kp[slot[m] + g * nel]
+        if o < nrow:
+            R[o] = acc
+        else:
+            K[o - nrow] = acc

@@ -64,11 +64,13 @@ class PointBuffer:
     POINT_BUFFER_SLOTS / (npt nd^2) elements; per chunk its colours' (start, count); the first
     local occurrence of each element's control points and whether an element repeats one; the
     buffers Rp (nd nit) and Kp (nd^2 nit) of the largest chunk (nd = nen block dofs per element,
-    nit = its elements times npt points)."""
+    nit = its elements times npt points).  A mesh of one chunk also gets the gather map
+    (`gather_map`): one gather launch instead of one per colour."""
 
-    def __init__(self, backend, conn, classes, npt, block, slots=None):
+    def __init__(self, backend, conn, classes, npt, pattern, slots=None):
         conn = np.asarray(conn)
         E, nen = conn.shape
+        block = pattern.block
         nd = nen * block
         cap = max(1, (POINT_BUFFER_SLOTS if slots is None else slots) // (npt * nd * nd))
         chunks, cur, segs = [], [], []
@@ -81,8 +83,9 @@ class PointBuffer:
                 cur.append(part)
         if cur:
             chunks.append((cur, segs))
-        self.chunks = [(backend.array(np.concatenate(parts).astype(np.int32)), segs) for parts, segs in chunks]
-        most = max((sum(map(len, parts)) for parts, _ in chunks), default=1)
+        order = [np.concatenate(parts).astype(np.int32) for parts, _ in chunks]
+        self.chunks = [(backend.array(el), segs) for el, (_, segs) in zip(order, chunks)]
+        most = max((len(el) for el in order), default=1)
         same = conn[:, :, None] == conn[:, None, :]
         first = np.argmax(same, axis=2).astype(np.int32)
         self.first = backend.array(first)
@@ -90,20 +93,67 @@ class PointBuffer:
         self.npt, self.block = int(npt), int(block)
         self.Rp = backend.zeros(nd * most * npt)
         self.Kp = backend.zeros(nd * nd * most * npt)
+        self.map = None
+        if len(order) == 1:
+            self.map = tuple(backend.array(a) for a in gather_map(conn[order[0]], pattern, npt))
 
 
-def schedule(backend, conn, n_nodes, mode=None, npt=None, block=None):
+def gather_map(conn, pattern, npt):
+    """(gptr, gstart, slot) of `gather_mapped` (kernels/gather.py) for the elements `conn` of one
+    chunk in chunk order, npt points each: output o < ndof is residual row o, o >= ndof tangent entry o - ndof;
+    its contributions are the groups gptr[o] .. gptr[o + 1], a group one element's buffer slots
+    slot[gstart[q] .. gstart[q + 1]] (their first point's item; point g adds g * n), ordered by
+    element in chunk order (the colour order) and, inside an element that lists a control point
+    twice, in the element kernel's order: residual rows by local node, tangent entries by the
+    pair (min(a, b), max(a, b)) and (a, b) before (b, a)."""
+    (n, nen), blk = conn.shape, pattern.block
+    nd, nit = nen * blk, n * npt
+    ei = np.arange(n, dtype=np.int64)
+    la = np.arange(nd)
+    a = la // blk
+    # residual rows: (element, local row) -> global row blk*conn + i
+    out_r = (blk * conn[:, a] + la % blk).astype(np.int64)               # (n, nd)
+    slot_r = la[None, :] * nit + ei[:, None]
+    key_r = np.broadcast_to(a, (n, nd))
+    # tangent entries: (element, la, lb) -> CSR data index (BlockPattern.block_index)
+    bi = pattern.block_index(conn).transpose(0, 1, 3, 2, 4).reshape(n, nd * nd)
+    out_k = pattern.ndof + bi.astype(np.int64)
+    l = np.arange(nd * nd)
+    pa, pb = (l // nd) // blk, (l % nd) // blk
+    key_k = np.broadcast_to((np.minimum(pa, pb) * nen + np.maximum(pa, pb)) * 2 + (pa > pb), (n, nd * nd))
+    slot_k = l[None, :] * nit + ei[:, None]
+    out = np.concatenate([out_r.ravel(), out_k.ravel()])
+    elem = np.concatenate([np.repeat(ei, nd), np.repeat(ei, nd * nd)])
+    key = np.concatenate([key_r.ravel(), key_k.ravel()])
+    slot = np.concatenate([slot_r.ravel(), slot_k.ravel()])
+    o = np.lexsort((key, elem, out))
+    out, elem, slot = out[o], elem[o], slot[o]
+    new_group = np.ones(out.size, dtype=bool)
+    new_group[1:] = (out[1:] != out[:-1]) | (elem[1:] != elem[:-1])
+    starts = np.nonzero(new_group)[0]
+    gstart = np.append(starts, out.size)
+    n_out = pattern.ndof + pattern.nnz
+    gptr = np.zeros(n_out + 1, dtype=np.int64)
+    np.add.at(gptr, out[starts] + 1, 1)
+    gptr = np.cumsum(gptr)
+    for arr in (gptr, gstart, slot):
+        if arr.size and arr.max() >= 2 ** 31:
+            raise ValueError("gather map: more than 2**31 slots (use a smaller POINT_BUFFER_SLOTS)")
+    return gptr.astype(np.int32), gstart.astype(np.int32), slot.astype(np.int32)
+
+
+def schedule(backend, conn, n_nodes, mode=None, npt=None, pattern=None):
     """The element lists of an assembling kernel's launches (assembly_mode): colours: one launch
-    per colour (plain adds); points (given the points per element `npt` and the pattern's dofs per
-    node `block`; else as colours): the colours' lists plus a PointBuffer; atomic: one launch over
-    all elements (atomic adds)."""
+    per colour (plain adds); points (given the points per element `npt` and the BlockPattern;
+    else as colours): the colours' lists plus a PointBuffer; atomic: one launch over all elements
+    (atomic adds)."""
     mode = assembly_mode(mode, getattr(backend, "device", "cpu"))
     if mode == "atomic":
         return Schedule([backend.array(np.arange(conn.shape[0], dtype=np.int32))], target=0)
     classes = colour_classes(conn, n_nodes)
     lists = [backend.array(c) for c in classes]
-    if mode == "points" and npt is not None and block is not None:
-        return Schedule(lists, target=1, points=PointBuffer(backend, conn, classes, npt, block))
+    if mode == "points" and npt is not None and pattern is not None:
+        return Schedule(lists, target=1, points=PointBuffer(backend, conn, classes, npt, pattern))
     return Schedule(lists, target=1)
 
 
@@ -127,6 +177,11 @@ def launch_scheduled(kernels, name, launches, args, cache=None):
     into = {**args, "R": pb.Rp, "K": pb.Kp}
     for elems, segs in pb.chunks:
         kernels.launch(name, cache, **into, elems=elems, split=pb.npt, target=2)
+        if pb.map is not None:
+            gptr, gstart, slot = pb.map
+            kernels.launch("gather_mapped", cache, gptr=gptr, gstart=gstart, slot=slot, nel=int(elems.shape[0]),
+                           npt=pb.npt, want_K=args["want_K"], Rp=pb.Rp, Kp=pb.Kp, R=args["R"], K=args["K"])
+            continue
         for lo, n in segs:
             kernels.launch("gather_points", cache, conn=args["conn"], rowptr=args["rowptr"], kpos=args["kpos"],
                            first=pb.first, dup=pb.dup, elems=elems, lo=lo, n=n, npt=pb.npt, blk=pb.block,
@@ -153,7 +208,7 @@ class _Uploaded:
             conn=b.array(disc.conn), Rb=b.array(disc.R), dR=b.array(disc.dR), ddR=b.array(disc.ddR),
             wq=b.array(disc.wq), ref=b.array(disc.ref), prm=b.array(self.params), sq=b.array(section.thickness_rule()),
             rowptr=b.array(pattern.rowptr), kpos=b.array(pattern.kpos), lam0=float(section.lambda0))
-        self.launches = schedule(b, disc.conn, disc.n_nodes, npt=G, block=pattern.block)
+        self.launches = schedule(b, disc.conn, disc.n_nodes, npt=G, pattern=pattern)
         self._x = b.array(disc.X)
         self._Rv = b.zeros(pattern.ndof)
         self._Kv = b.zeros(pattern.nnz)
