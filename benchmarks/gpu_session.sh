@@ -34,6 +34,7 @@
 #   points-taichi (carries .wa) install; Taichi's gpu tests; seed 9.1 on taichi:cuda, points then
 #                               colours; assembly on taichi:cuda, points and colours
 #   points-wb     (carries .wb) keep Warp's first part
+#   points-warp-all (carries .wc, instead of points-warp) every Warp gpu case but cudss
 #   points-warp   (carries .wc) unpack Warp; Warp's gpu tests of the element kernels and the
 #                               transient; seed 9.1 on warp:cuda, points then atomic; assembly
 # Seed 9.1 with cuDSS for the Newton solves, five calls back to back:
@@ -242,6 +243,10 @@ points-warp)
     GELSHELL_ASSEMBLY=atomic step 50 python3 bench_seed_forward.py --configs warp:cuda --repeats 1 \
         --tag _gpu_warp_atomic
     step 60 python3 bench_assembly.py --configs warp:cuda --sizes 10 20 64 256 --repeats 3 --tag _gpu_warp_points
+    ;;
+points-warp-all)   # after points-wb: every Warp gpu case but cudss (Warp compiles them cold: ~7 min)
+    unpack_warp
+    gpu_tests warp 480 "warp and not cudss"
     ;;
 lean-cudss)
     cudss_figures 120 3 taichi:cuda/cudss
