@@ -71,7 +71,8 @@ install_taichi() {   # the wheels of .wa, then the card and the host
     python3 -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .wa/*.whl
     nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv
     lscpu | grep "Model name\|^CPU(s)"
-    git -C "$REPO" rev-parse --short HEAD 2>/dev/null || cat "$REPO/COMMIT" 2>/dev/null
+    # the carried COMMIT first: the machine's copy of the tree may keep an older git HEAD
+    cat "$REPO/COMMIT" 2>/dev/null || git -C "$REPO" rev-parse --short HEAD 2>/dev/null
 }
 install_cudss() {   # .wd's part (in /tmp since cudss-more) + .we's: joined, checked, unpacked
     cp .we/cudss.part.ab /tmp/ && cat /tmp/cudss.part.a? > /tmp/c.tar.xz || return 1
