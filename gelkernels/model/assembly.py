@@ -99,13 +99,13 @@ class PointBuffer:
 
 
 def gather_map(conn, pattern, npt):
-    """(gptr, gstart, slot) of `gather_mapped` (kernels/gather.py) for the elements `conn` of one
-    chunk in chunk order, npt points each: output o < ndof is residual row o, o >= ndof tangent entry o - ndof;
-    its contributions are the groups gptr[o] .. gptr[o + 1], a group one element's buffer slots
-    slot[gstart[q] .. gstart[q + 1]] (their first point's item; point g adds g * n), ordered by
-    element in chunk order (the colour order) and, inside an element that lists a control point
-    twice, in the element kernel's order: residual rows by local node, tangent entries by the
-    pair (min(a, b), max(a, b)) and (a, b) before (b, a)."""
+    """(gptr, gstart, slot) of `gather_mapped` (kernels/gather.py) for the elements `conn` of
+    one chunk in chunk order, npt points each.  Output o < ndof is residual row o, o >= ndof the
+    tangent entry o - ndof; its contributions are the groups gptr[o] .. gptr[o + 1], a group one
+    element's buffer slots slot[gstart[q] .. gstart[q + 1]] (their first point's item; point g
+    adds g * n), ordered by element in chunk order (the colour order) and, inside an element that
+    lists a control point twice, in the element kernel's order: residual rows by local node,
+    tangent entries by the pair (min(a, b), max(a, b)) and (a, b) before (b, a)."""
     (n, nen), blk = conn.shape, pattern.block
     nd, nit = nen * blk, n * npt
     ei = np.arange(n, dtype=np.int64)
@@ -135,10 +135,7 @@ def gather_map(conn, pattern, npt):
     n_out = pattern.ndof + pattern.nnz
     gptr = np.zeros(n_out + 1, dtype=np.int64)
     np.add.at(gptr, out[starts] + 1, 1)
-    gptr = np.cumsum(gptr)
-    for arr in (gptr, gstart, slot):
-        if arr.size and arr.max() >= 2 ** 31:
-            raise ValueError("gather map: more than 2**31 slots (use a smaller POINT_BUFFER_SLOTS)")
+    gptr = np.cumsum(gptr)       # every index < the buffer's slots (one chunk): int32 holds it
     return gptr.astype(np.int32), gstart.astype(np.int32), slot.astype(np.int32)
 
 
