@@ -33,10 +33,11 @@ def test_colours_share_no_control_point():
             assert c.max() + 1 == n_colours      # (p + 1)(q + 1) on a structured quadratic patch
 
 
-def _assembler(backend, mode):
+def _assembler(backend, mode, threads=None):
     d = discretize(cylindrical_panel(10.0, 8.0, 40.0, n_u=8, n_v=8))
     pat = build_block_pattern(d.conn, d.n_nodes, block=4)
-    asm = GelAssembler(d, GEL, Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999), get_backend(backend), pat)
+    asm = GelAssembler(d, GEL, Section(1.0, 5, lambda0=0.999 ** (-1 / 3), phi=0.999),
+                       get_backend(backend, threads=threads), pat)
     asm.launches = schedule(asm.backend, d.conn, d.n_nodes, mode, npt=d.wq.shape[1], pattern=pat)
     rng = np.random.default_rng(0)
     x = d.X * 1.3 + 0.05 * rng.standard_normal(d.X.shape)
@@ -57,6 +58,29 @@ def test_repeated_assemblies_are_bitwise_equal(backend):
     Ra, Ka = atomic.assemble(x, mu, 10.0, True)
     assert np.abs(Ra - out[0][0]).max() <= 1e-13 * np.abs(Ra).max()
     assert np.abs(Ka - out[0][1]).max() <= 1e-13 * np.abs(Ka).max()
+
+
+def test_warp_host_threads_are_bitwise_equal():
+    """Warp runs a CPU launch on one thread; with host threads a colour's parts run at once
+    (model/assembly.py Schedule.parts): R, K, the residual-only R, phi and the adjoint parameter
+    partials (a kernel without a scatter target) on 3 threads equal those of 1 thread bit for bit."""
+    out = []
+    for threads in (1, 3):
+        asm, x, mu, d = _assembler("warp:cpu", "colours", threads)
+        assert (asm.launches.parts is None) == (threads == 1)
+        if threads == 3:
+            assert all(len(p) == 3 for p in asm.launches.parts)
+        res = []
+        for want_K in (True, True, False):      # the second tangent runs on the recorded launches
+            asm.set_history(np.full(d.wq.shape, 0.35))
+            res.append(asm.assemble(x, mu, 10.0, want_K))
+        adj = np.random.default_rng(3).standard_normal(asm.pattern.ndof)
+        out.append((res, asm.phi, asm.parameter_partials(x, mu, 10.0, adj)))
+    (r1, p1, s1), (r3, p3, s3) = out
+    for (Ra, Ka), (Rb, Kb) in zip(r1, r3):
+        assert np.array_equal(Ra, Rb) and (Ka is None and Kb is None or np.array_equal(Ka, Kb))
+    assert np.array_equal(p1, p3) and np.array_equal(s1, s3) and np.abs(s1).max() > 0
+    assert np.array_equal(r3[0][1], r3[1][1])
 
 
 def _bitwise_on_schedules(asm, conn, n_nodes, assemble, slots=None):

@@ -19,6 +19,7 @@ def twice(v: f64) -> f64:
 
 @kernel
 def k(a: nd1):
+    """Doubles a."""
     for i in grid(a.shape[0]):
         a[i] = twice(a[i])
 '''
@@ -49,7 +50,8 @@ def test_translations_differ_only_in_spelling():
     strip = [(r"ti\.static\((range\([^()]*\))\)", r"\1"), (r"f64\(([-+0-9.e]+)\)", r"\1"), (r"int\((\d+)\)", r"\1"),
              (r"wp\.constant\((.*)\)$", r"\1"), (r"ti\.atomic_add\((\w+)\[(.*)\], ", r"atomic_add(\1, \2, "),
              (r"\b(ti|wp)\.(func|kernel)\b.*$", "DECORATOR"), (r"\(0\.0\)", "()"),
-             (r"^for (.*) in ti\.ndrange\(.*\):$", r"GRID \1"), (r"^(.*) = wp\.tid\(\)$", r"GRID \1")]
+             (r"^for (.*) in ti\.ndrange\(.*\):$", r"GRID \1"), (r"^(.*) = wp\.tid\(\)$", r"GRID \1"),
+             (r"; ti\.loop_config\(block_dim=ITEM_GRAIN\)$", "")]
     for mod in ("point_laws", "thickness", "local_solve", "element", "gel"):
         text = (HERE / f"{mod}.py").read_text()
         t = translate(text, get_backend("taichi:cpu").dialect, known_t).splitlines()
@@ -58,6 +60,33 @@ def test_translations_differ_only_in_spelling():
             for pat, rep in strip:
                 a, b = re.sub(pat, rep, a.strip()), re.sub(pat, rep, b.strip())
             assert a == b, f"{mod}: {a!r} vs {b!r}"
+
+
+def test_item_grid_for_kernels_not_light_kernels():
+    """Taichi hands its CPU threads one grid item at a time in a @kernel (an element's or a
+    point's work: a colour of 22 elements ran on one of 2 threads before, docs/performance.md, "CPU
+    threads") and keeps its default chunks in a @light_kernel (the gathers); Warp's text has no
+    such statement.  Every kernel of the shipped modules has the docstring the statement follows."""
+    dialect = get_backend("taichi:cpu").dialect
+    known = {}
+    for mod in dict.fromkeys(MODULES + LOAD_MODULES):
+        text = (HERE / f"{mod}.py").read_text()
+        out = translate(text, dialect, known).splitlines()
+        tree = ast.parse(text)
+        for fn in (n for n in tree.body if isinstance(n, ast.FunctionDef)):
+            decs = {d.id for d in fn.decorator_list if isinstance(d, ast.Name)}
+            if not decs & {"kernel", "light_kernel"}:
+                continue
+            doc_end = fn.body[0].end_lineno
+            has = out[doc_end - 1].endswith("; ti.loop_config(block_dim=ITEM_GRAIN)")
+            assert has == ("kernel" in decs), f"{mod}.{fn.name}"
+        assert "loop_config" not in translate(text, get_backend("warp:cpu").dialect, dict(known))
+    assert get_backend("taichi:cpu").dialect.namespace(dict(TYPES))["ITEM_GRAIN"] == 1
+
+
+def test_kernel_needs_a_docstring():
+    with pytest.raises(SyntaxError, match="must be a docstring and one"):
+        translate(BROKEN.replace('    """Doubles a."""\n', ""), get_backend("taichi:cpu").dialect, {})
 
 
 @pytest.mark.parametrize("spec", ["taichi:cpu", "warp:cpu"])

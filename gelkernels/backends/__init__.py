@@ -25,12 +25,17 @@ def parse_spec(spec=None, device=None):
 def get_backend(spec=None, device=None, threads=None):
     """Return the (process-wide, cached) backend object for a spec such as 'warp:cpu'.
 
-    `threads`: Taichi CPU threads (None: all cores on the first request, whatever is initialised
-    on later ones).  Taichi is initialised once per process, so a request for another device or
-    another thread count than the initialised one raises RuntimeError naming both.  Warp's CPU
-    path runs kernels on one thread and ignores `threads`."""
+    `threads`: CPU threads (None: all cores).  Taichi's: on the first request, whatever is
+    initialised on later ones; Taichi is initialised once per process, so a request for another
+    device or another thread count than the initialised one raises RuntimeError naming both.
+    Warp's: the host threads that launch a colour's parts at once (WarpBackend.host_threads), one
+    backend object per thread count."""
     name, dev = parse_spec(spec, device)
     key = (name, dev)
+    if name == "warp" and dev.startswith("cpu"):
+        from .warp.backend import host_threads
+
+        key = (name, dev, host_threads(dev, threads))
     if name == "taichi":
         from .taichi.backend import TaichiBackend, _init
 

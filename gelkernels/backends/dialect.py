@@ -19,7 +19,10 @@ class Dialect:
     grid_style: 'ndrange' (a parallel loop over ti.ndrange) or 'tid' (the loop header becomes
     ``i, j = wp.tid()`` and the body moves out by one level); atomic_style: 'call'
     (atomic_add(a, i, v)) or 'ref' (ti.atomic_add(a[i], v)); zero_arg: the argument that makes
-    a type constructor with no arguments the zero value (Taichi ``mat33(0.0)``) or None."""
+    a type constructor with no arguments the zero value (Taichi ``mat33(0.0)``) or None;
+    item_grid: a statement put before the grid loop of a @kernel (not a @light_kernel), or ""
+    (Taichi: ``ti.loop_config(block_dim=ITEM_GRAIN)``, which gives its CPU threads one item at a
+    time: backends/taichi/backend.py, "CPU threads")."""
 
     name: str
     namespace: callable
@@ -30,3 +33,4 @@ class Dialect:
     grid_style: str
     atomic_style: str
     zero_arg: str | None = None
+    item_grid: str = ""

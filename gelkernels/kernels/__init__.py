@@ -62,6 +62,17 @@ class KernelSet:
         dims = tuple(int(eval(b, {}, args)) for b in bounds)
         self.backend.launch(self._ns[name], dims, [args[n] for n in names], cache)
 
+    def launch_parts(self, name, pieces, cache=None, **args):
+        """Run kernel `name` once per element list of `pieces` (as its `elems`) at the same time,
+        on the backend's host threads (`launch_concurrent`): the pieces must not write one entry
+        (the parts of one colour, model/assembly.py Schedule)."""
+        names, bounds = self._grids[name]
+        runs = []
+        for elems in pieces:
+            a = {**args, "elems": elems}
+            runs.append((tuple(int(eval(b, {}, a)) for b in bounds), [a[n] for n in names]))
+        self.backend.launch_concurrent(self._ns[name], runs, cache)
+
 
 def kernel_set(backend, law=None, layers=1):
     """The (cached) KernelSet of a backend object, a law name (None: the law-free set of the

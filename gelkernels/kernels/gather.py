@@ -14,10 +14,10 @@ first occurrence, over every local pair that maps onto them, in the element kern
 (pairs (p, q >= p), each followed by (q, p)).
 """
 from .element import dof_slot
-from .lang import grid, kernel, nd1, ni1, ni2, ni3
+from .lang import grid, light_kernel, nd1, ni1, ni2, ni3
 
 
-@kernel
+@light_kernel
 def gather_points(conn: ni2, rowptr: ni1, kpos: ni3, first: ni2, dup: ni1, elems: ni1, lo: int, n: int,
                   npt: int, blk: int, want_K: int, Rp: nd1, Kp: nd1, R: nd1, K: nd1):
     """Add the buffered contributions (Rp, Kp) of the chunk elements elems[lo .. lo + n) (one
@@ -70,7 +70,7 @@ def gather_points(conn: ni2, rowptr: ni1, kpos: ni3, first: ni2, dup: ni1, elems
                     K[s] = acc
 
 
-@kernel
+@light_kernel
 def gather_mapped(gptr: ni1, gstart: ni1, slot: ni1, nel: int, npt: int, want_K: int, Rp: nd1, Kp: nd1,
                   R: nd1, K: nd1):
     """The same sums in one launch for a mesh whose points fit one buffer, by a precomputed map

@@ -13,8 +13,12 @@ The vocabulary, which the neutral modules import from here so that they also imp
 Python (nothing in them runs then):
 
 * decorators ``@func`` (a device function) and ``@kernel`` (a launchable kernel whose body is
-  one loop ``for i, j in grid(n_i, n_j):``; the loop bounds are expressions of the kernel's
-  arguments, evaluated by the launcher, so callers never pass launch dimensions);
+  a docstring and one loop ``for i, j in grid(n_i, n_j):``; the loop bounds are expressions of
+  the kernel's arguments, evaluated by the launcher, so callers never pass launch dimensions);
+  a kernel's thread does an element's or a point's work (thousands of operations), so a backend
+  may hand its CPU threads one grid item at a time (the dialect's `item_grid`); a
+  ``@light_kernel`` (a few operations per thread: the ordered sums of gather.py) keeps the
+  backend's default chunking of its grid;
 * the types of `TYPES` (vectors, matrices, arrays; ``mat33()`` is the zero matrix) and the
   scalars ``f64`` and ``int``;
 * the functions of `FUNCTIONS` (``cross``, ``dot``, ``length``, ``outer``, ``transpose``,
@@ -84,6 +88,14 @@ def func(f):
 def kernel(f):
     """Marks a kernel (identity in plain Python)."""
     return f
+
+
+def light_kernel(f):
+    """Marks a kernel whose threads do a few operations each (identity in plain Python)."""
+    return f
+
+
+KERNEL_DECORATORS = ("kernel", "light_kernel")
 
 
 def loop(n):
@@ -198,9 +210,10 @@ def translate(text, dialect, known=None):
     for node in ast.walk(tree):
         if isinstance(node, ast.FunctionDef):
             for dec in node.decorator_list:
-                if isinstance(dec, ast.Name) and dec.id in ("func", "kernel"):
-                    ed.replace(dec.lineno, dec.col_offset, dec.end_col_offset, dialect.decorators[dec.id])
-            if any(_is_name(d, "kernel") for d in node.decorator_list):
+                if isinstance(dec, ast.Name) and dec.id in ("func",) + KERNEL_DECORATORS:
+                    ed.replace(dec.lineno, dec.col_offset, dec.end_col_offset,
+                               dialect.decorators["kernel" if dec.id in KERNEL_DECORATORS else dec.id])
+            if _is_kernel(node):
                 _kernel_grid(node, dialect, ed, dedent)
         elif isinstance(node, ast.For) and isinstance(node.iter, ast.Call) and _is_name(node.iter.func, "loop"):
             f = node.iter.func
@@ -241,12 +254,23 @@ def translate(text, dialect, known=None):
     return "".join(lines)
 
 
+def _is_kernel(fn):
+    """True for a function decorated @kernel or @light_kernel."""
+    return any(isinstance(d, ast.Name) and d.id in KERNEL_DECORATORS for d in fn.decorator_list)
+
+
 def _kernel_grid(fn, dialect, ed, dedent):
-    """A kernel's body is one `for idx in grid(bounds):` loop (after an optional docstring)."""
-    body = [s for s in fn.body if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))]
-    loop = body[0] if len(body) == 1 else None
+    """A kernel's body is a docstring and one `for idx in grid(bounds):` loop; the dialect's
+    `item_grid` statement (a @kernel's, not a @light_kernel's) goes after the docstring, on its
+    last line, so that the lines keep their numbers."""
+    doc = fn.body[0] if fn.body and isinstance(fn.body[0], ast.Expr) and isinstance(fn.body[0].value, ast.Constant) \
+        and isinstance(fn.body[0].value.value, str) else None
+    loop = fn.body[1] if doc is not None and len(fn.body) == 2 else None
     if not (isinstance(loop, ast.For) and isinstance(loop.iter, ast.Call) and _is_name(loop.iter.func, "grid")):
-        raise SyntaxError(f"kernel {fn.name} (line {fn.lineno}): the body must be one `for ... in grid(...)` loop")
+        raise SyntaxError(f"kernel {fn.name} (line {fn.lineno}): the body must be a docstring and one "
+                          "`for ... in grid(...)` loop")
+    if dialect.item_grid and any(_is_name(d, "kernel") for d in fn.decorator_list):
+        ed.insert(doc.end_lineno, doc.end_col_offset, f"; {dialect.item_grid}")
     if dialect.grid_style == "ndrange":
         g = loop.iter.func
         ed.replace(g.lineno, g.col_offset, g.end_col_offset, "ti.ndrange")
@@ -263,7 +287,7 @@ def kernel_grid(fn_source_tree):
     """(argument names, grid bound expressions) of every kernel of a neutral module tree."""
     out = {}
     for node in fn_source_tree.body:
-        if isinstance(node, ast.FunctionDef) and any(_is_name(d, "kernel") for d in node.decorator_list):
+        if isinstance(node, ast.FunctionDef) and _is_kernel(node):
             loop = [s for s in node.body if isinstance(s, ast.For)][0]
             out[node.name] = ([a.arg for a in node.args.args],
                               [compile(ast.Expression(b), f"<grid of {node.name}>", "eval") for b in loop.iter.args])

@@ -48,13 +48,16 @@ class Schedule(list):
     """The element lists of an assembling kernel's launches (schedule): the colours, or all
     elements at once; `target` the element kernels' scatter target (kernels/element.py,
     scatter_add: 1 plain adds where the lists are colours, 0 atomic adds); `points` the point
-    buffer of the points schedule (PointBuffer) or None.  Kernels without a scatter target
-    (surface loads, adjoint loads) run on the lists."""
+    buffer of the points schedule (PointBuffer) or None; `parts` (colours on a backend that runs
+    launches on host threads, `host_threads` > 1: Warp on the CPU) each colour cut into that many
+    contiguous pieces, launched at once (a colour's elements share no control point), else None.
+    Kernels without a scatter target (surface loads, adjoint loads) run on the lists."""
 
-    def __init__(self, launches, target, points=None):
+    def __init__(self, launches, target, points=None, parts=None):
         super().__init__(launches)
         self.target = int(target)
         self.points = points
+        self.parts = parts
 
 
 class PointBuffer:
@@ -151,7 +154,11 @@ def schedule(backend, conn, n_nodes, mode=None, npt=None, pattern=None):
     lists = [backend.array(c) for c in classes]
     if mode == "points" and npt is not None and pattern is not None:
         return Schedule(lists, target=1, points=PointBuffer(backend, conn, classes, npt, pattern))
-    return Schedule(lists, target=1)
+    threads = getattr(backend, "host_threads", 1)
+    parts = None
+    if threads > 1:
+        parts = [[backend.array(p) for p in np.array_split(c, min(threads, len(c)))] for c in classes]
+    return Schedule(lists, target=1, parts=parts)
 
 
 def launch_scheduled(kernels, name, launches, args, cache=None):
@@ -160,16 +167,19 @@ def launch_scheduled(kernels, name, launches, args, cache=None):
     elements) gets the Schedule's target, one thread per element and point list (any other list
     of element lists: atomic adds), or on a points schedule one thread per (element, point) of
     each chunk into the point buffer, gathered colour by colour into args' R and K
-    (kernels/gather.py); any other kernel runs once per list with elems."""
-    if "target" not in kernels.arguments(name):
-        for elems in launches:
-            kernels.launch(name, cache, **args, elems=elems)
+    (kernels/gather.py); any other kernel runs once per list with elems.  A schedule with parts
+    launches each colour's parts at once (KernelSet.launch_parts), colour after colour."""
+    extra = {} if "target" not in kernels.arguments(name) else \
+        {"split": 1, "target": getattr(launches, "target", 0)}
+    parts = getattr(launches, "parts", None)
+    if parts is not None:
+        for pieces in parts:
+            kernels.launch_parts(name, pieces, cache, **args, **extra)
         return
     pb = getattr(launches, "points", None)
-    if pb is None:
-        target = getattr(launches, "target", 0)
+    if not extra or pb is None:
         for elems in launches:
-            kernels.launch(name, cache, **args, elems=elems, split=1, target=target)
+            kernels.launch(name, cache, **args, elems=elems, **extra)
         return
     into = {**args, "R": pb.Rp, "K": pb.Kp}
     for elems, segs in pb.chunks:

@@ -17,6 +17,17 @@ _STATE = {"arch": None, "threads": None}
 #: run at most a few per cent slower.  GELSHELL_TAICHI_CFG_OPTIMIZATION=1 turns it back on.
 COMPILE_OPTIONS = {"cfg_optimization": os.environ.get("GELSHELL_TAICHI_CFG_OPTIMIZATION", "0") == "1"}
 
+#: CPU threads (docs/performance.md, "CPU threads"): Taichi 1.7 cuts a parallel loop into one
+#: chunk per thread of at least 512 items (its multithreaded range-for pass) or, without that
+#: pass, into tasks of at least 512 items ("adaptive" block size), so a loop of fewer than 513
+#: items, such as one colour's elements, ran on one thread: seed 9.1's assembly took as long on
+#: 2 threads as on 1.  Without both, a loop's tasks have the block size of its loop_config: one
+#: item for a @kernel (an element's or a point's work, dialect.item_grid), DEFAULT_CPU_BLOCK
+#: items for the light kernels (gather.py) and Taichi's own (fill).
+DEFAULT_CPU_BLOCK = 512
+CPU_THREADING = {"make_cpu_multithreading_loop": False, "cpu_block_dim_adaptive": False,
+                 "default_cpu_block_dim": DEFAULT_CPU_BLOCK}
+
 
 def _memoize_position_info():
     """Serve Taichi's per-node source excerpts from a cache (docs/performance.md, issue 17 item 4).
@@ -77,7 +88,7 @@ def _init(device, threads):
                                "start a new process")
         return
     _memoize_position_info()
-    kw = {}
+    kw = dict(CPU_THREADING) if device == "cpu" else {}
     if device == "cpu" and threads:
         kw["cpu_max_num_threads"] = int(threads)
     with framework_output("taichi"):       # "[Taichi] Starting on arch=...": logged, not printed
@@ -94,6 +105,8 @@ class TaichiBackend:
 
     name = "taichi"
     dialect = DIALECT
+    #: launches run one at a time: Taichi's own CPU threads share each launch's items
+    host_threads = 1
 
     def __init__(self, device="cpu", threads=None):
         _init(device, threads)
@@ -137,6 +150,11 @@ class TaichiBackend:
 
     def launch(self, kernel, dim, args, cache=None):
         kernel(*args)
+
+    def launch_concurrent(self, kernel, runs, cache=None):
+        """The runs' launches one after the other (host_threads = 1)."""
+        for _, args in runs:
+            kernel(*args)
 
     def synchronize(self):
         ti.sync()

@@ -27,9 +27,12 @@ def _namespace(types):
     ns.update(cross=ti.math.cross, dot=ti.math.dot, length=ti.math.length, outer=_outer,
               transpose=_transpose, log=ti.log, exp=ti.exp, pow=ti.pow, sqrt=ti.sqrt, abs=ti.abs,
               min=ti.min, max=ti.max)
+    # the grid grain of a @kernel (item_grid): one item per CPU task; on CUDA Taichi's block size
+    ns["ITEM_GRAIN"] = None if ti.lang.impl.current_cfg().arch == ti.cuda else 1
     return ns
 
 
 DIALECT = Dialect(name="taichi", namespace=_namespace, decorators={"func": "ti.func", "kernel": "ti.kernel"},
                   static_ranges=True, wrap_literals=False, constant=lambda value: ("", ""),
-                  grid_style="ndrange", atomic_style="ref", zero_arg="0.0")
+                  grid_style="ndrange", atomic_style="ref", zero_arg="0.0",
+                  item_grid="ti.loop_config(block_dim=ITEM_GRAIN)")

@@ -1,5 +1,9 @@
 """Warp backend: device arrays and launches; `dialect` tells gelkernels.kernels how to spell the
 neutral kernel source for Warp."""
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import warp as wp
 
@@ -10,8 +14,36 @@ from .dialect import DIALECT
 NO_DRIVER = "Could not find or load the NVIDIA CUDA driver"
 
 
+_POOL = {"pool": None, "workers": 0}
+_POOL_LOCK = threading.Lock()
+
+
+def _pool(workers):
+    """A process-wide thread pool with at least `workers` threads (grown, never shrunk)."""
+    with _POOL_LOCK:
+        if _POOL["workers"] < workers:
+            if _POOL["pool"] is not None:
+                _POOL["pool"].shutdown(wait=True)
+            _POOL["pool"] = ThreadPoolExecutor(workers, thread_name_prefix="warp-cpu")
+            _POOL["workers"] = workers
+        return _POOL["pool"]
+
+
+def host_threads(device, threads):
+    """Host threads of a Warp backend: on the CPU `threads`, else the process's CPU affinity
+    (all cores it may run on); 1 on CUDA (the card runs the threads)."""
+    if not device.startswith("cpu"):
+        return 1
+    if threads is not None and (int(threads) != threads or threads < 0):
+        raise ValueError(f"threads must be an integer >= 1, or None/0 for all cores, got {threads!r}")
+    return int(threads) if threads else len(os.sched_getaffinity(0))
+
+
 class WarpBackend:
-    """Float64 Warp kernels on `device` ('cpu' runs kernels on one thread, 'cuda' or 'cuda:N')."""
+    """Float64 Warp kernels on `device` ('cpu' or 'cuda' / 'cuda:N').  Warp runs a CPU launch on
+    one thread; `host_threads` (`threads`, default all cores) launches run at once where a
+    schedule cuts its colours into parts (model/assembly.py Schedule, docs/performance.md,
+    "CPU threads")."""
 
     name = "warp"
     dialect = DIALECT
@@ -25,6 +57,7 @@ class WarpBackend:
         if device.startswith("cuda") and not wp.is_cuda_available():
             raise RuntimeError("warp: no CUDA device available")
         self.device = device
+        self.host_threads = host_threads(device, threads)
         self._wdev = wp.get_device("cuda:0" if device == "cuda" else device)
         self.version = wp.config.version
 
@@ -67,7 +100,7 @@ class WarpBackend:
         if cache is None:
             wp.launch(kernel, dim=dim, inputs=args, device=self._wdev)
             return
-        key = (id(kernel), tuple(dim), tuple(id(a) if isinstance(a, wp.array) else None for a in args))
+        key = _launch_key(kernel, dim, args)
         cmd = cache.get(key)
         if cmd is None:
             cmd = wp.launch(kernel, dim=dim, inputs=args, device=self._wdev, record_cmd=True)
@@ -78,5 +111,25 @@ class WarpBackend:
                     cmd.set_param_at_index(i, a)
         cmd.launch()
 
+    def launch_concurrent(self, kernel, runs, cache=None):
+        """Launch `kernel` once per (dim, args) of `runs` at the same time, the first on this
+        thread and the others on pool threads (Warp's CPU launch releases the GIL while it runs);
+        returns when all have finished.  The runs must not write one entry (KernelSet.launch_parts).
+        Without a cache, or while a run has no recorded launch yet (the first launch loads the
+        module), they run one after the other."""
+        if len(runs) == 1 or cache is None or any(_launch_key(kernel, d, a) not in cache for d, a in runs):
+            for dim, args in runs:
+                self.launch(kernel, dim, args, cache)
+            return
+        futures = [_pool(len(runs) - 1).submit(self.launch, kernel, dim, args, cache) for dim, args in runs[1:]]
+        self.launch(kernel, *runs[0], cache)
+        for f in futures:
+            f.result()
+
     def synchronize(self):
         wp.synchronize_device(self._wdev)
+
+
+def _launch_key(kernel, dim, args):
+    """The key of a recorded launch: kernel, grid and the identity of its array arguments."""
+    return id(kernel), tuple(dim), tuple(id(a) if isinstance(a, wp.array) else None for a in args)
