@@ -9,7 +9,9 @@ solvers").
   6888-unknown gel system: 2.9e7 factor entries and 19 s, against 3.3e6 and 0.45 s scaled).
   Independent blocks (stacked batches) are factorised in parallel threads.  Its API cannot
   reuse a symbolic factorisation across calls; scikit-umfpack (which could) does not build on
-  this platform without SuiteSparse, so it is not offered.
+  this platform without SuiteSparse, so it is not offered.  What is reused is the ordering:
+  the MMD order of a pattern's first factorisation permutes the later tangents of that pattern
+  symmetrically, which SuperLU then factorises in natural order (`_factor_solve`).
 - "cudss" (solvers/cudss.py): NVIDIA cuDSS on the GPU through nvmath-python, the pattern
   analysed once, numeric refactorisation per call, the reduced system extracted and solved on
   the device; "auto": "cudss" where a GPU, CuPy, nvmath-python and cuDSS are present, else
@@ -67,6 +69,7 @@ class DirectSolver:
         self._pool = None
         self._lus = None          # SuperLU objects of the last factorisation, one per block
         self._last_pivots = None
+        self._orders = {}         # per block (lo, hi): the ordering of its last pattern (_factor_solve)
 
     def matrix(self, reduced, full_data):
         """The reduced tangent on the host (the FreeDofMap's scatter)."""
@@ -89,7 +92,8 @@ class DirectSolver:
         def block(lo_hi):
             lo, hi = lo_hi
             where = "" if len(bounds) == 2 else f" (independent block of rows {lo}:{hi})"
-            return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where, self.pivot_threshold)
+            return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where, self.pivot_threshold,
+                                 self._orders, (lo, hi))
 
         if len(bounds) == 2:
             parts = [block((0, K.shape[0]))]
@@ -198,20 +202,53 @@ def _combine_pivots(infos):
     return PivotInfo(sign, neg)
 
 
-def _factor_solve(A, rhs, where="", pivot_threshold=0.1):
+def _factor_solve(A, rhs, where="", pivot_threshold=0.1, orders=None, key=None):
     """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, diagonal pivot threshold
-    0.1, or 0 for the inertia of every factorisation), its
-    solve and the SuperLU object (its PivotInfo: `_pivots`).  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
+    0.1, or 0 for the inertia of every factorisation), its solve and the SuperLU object (its
+    PivotInfo: `_pivots`).  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
     A^T without a format conversion and solves A x = rhs as (A^T)^T x = rhs (det and inertia of
-    A^T are those of A)."""
+    A^T are those of A).
+
+    `orders` (a dict the solver keeps, `key` this block's entry) holds the ordering of the last
+    pattern seen: MMD's column order of the first factorisation of a pattern is kept, and a
+    later block of the same pattern (after its exact zeros are dropped) is permuted
+    symmetrically by it, Q A^T Q^T, and factorised in SuperLU's natural order: the same ordering,
+    the same fill, without MMD's work (a quarter of a factorisation of seed 9.1's 968 unknowns,
+    docs/performance.md, "CPU threads").  Q A^T Q^T has A's determinant and inertia."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
+    kept = None if orders is None else orders.get(key)
+    same = kept is not None and np.array_equal(kept[0], A.indptr) and np.array_equal(kept[1], A.indices)
     try:
-        lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=pivot_threshold,
-                       options={"SymmetricMode": True})
+        if same:
+            _, _, q, data_map, indices, indptr = kept
+            Pq = sp.csc_matrix((At.data[data_map], indices, indptr), shape=At.shape)
+            lu = spla.splu(Pq, permc_spec="NATURAL", diag_pivot_thresh=pivot_threshold,
+                           options={"SymmetricMode": True})
+        else:
+            lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=pivot_threshold,
+                           options={"SymmetricMode": True})
     except RuntimeError as exc:
         raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
                                 f"factorised (SuperLU: {str(exc).strip()})") from exc
+    if same:
+        x = np.empty_like(rhs)
+        x[q] = lu.solve(rhs[q], trans="T")
+        return x, lu
+    if orders is not None:
+        orders[key] = (A.indptr.copy(), A.indices.copy()) + _symmetric_permutation(At, lu.perm_c)
     return lu.solve(rhs, trans="T"), lu
+
+
+def _symmetric_permutation(At, perm_c):
+    """(q, data map, indices, indptr) of Q At Q^T for SuperLU's column order perm_c (column j of
+    At goes to perm_c[j]): q = perm_c^-1, so that (Q At Q^T)[i, j] = At[q[i], q[j]], and its CSC
+    arrays as a gather of At's data (sorted indices)."""
+    q = np.empty_like(perm_c)
+    q[perm_c] = np.arange(perm_c.size)
+    tag = sp.csc_matrix((np.arange(1, At.nnz + 1, dtype=np.float64), At.indices, At.indptr), shape=At.shape)
+    P = sp.csc_matrix(tag[q][:, q])
+    P.sort_indices()
+    return q, P.data.astype(np.int64) - 1, P.indices.copy(), P.indptr.copy()
 
 
 class AMGKrylovSolver:

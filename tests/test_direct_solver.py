@@ -47,3 +47,37 @@ def test_singular_block_is_reported():
 def test_bad_thread_count_is_refused(threads):
     with pytest.raises(ValueError, match="threads must be an integer >= 1"):
         DirectSolver(threads=threads)
+
+
+def test_kept_ordering_gives_the_fresh_factorisation():
+    """A second tangent of the same pattern is factorised in the first one's MMD order (Q A Q^T,
+    natural order): its solution, determinant sign and inertia are those of a fresh solver's
+    factorisation; a tangent of another pattern (an exact zero more) is ordered anew."""
+    rng = np.random.default_rng(4)
+    n = 60
+    A = sp.random(n, n, density=0.15, random_state=rng)
+    base = sp.csr_matrix(A + A.T + sp.diags(rng.uniform(-3.0, 3.0, n)) + sp.eye(n) * 0.5)
+    b = rng.standard_normal(n)
+    kept = DirectSolver(threads=1, inertia=True)
+    kept.solve(base, b)
+    first = kept._orders[(0, n)]
+    for trial in range(3):
+        K = base.copy()
+        K.data = K.data * (1.0 + 0.3 * rng.standard_normal(K.nnz))
+        K = sp.csr_matrix(K + K.T)                # same pattern, symmetric, indefinite
+        x = kept.solve(K, b)
+        assert kept._orders[(0, n)] is first      # the kept ordering was used
+        fresh = DirectSolver(threads=1, inertia=True)
+        ref = fresh.solve(K, b)
+        assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+        assert kept.last_pivots == fresh.last_pivots and kept.last_pivots.negative_pivots is not None
+        eig = np.linalg.eigvalsh(K.toarray())
+        assert kept.last_pivots.negative_pivots == int(np.sum(eig < 0))
+        assert kept.last_pivots.det_sign == (-1 if np.sum(eig < 0) % 2 else 1)
+    K = base.tolil()
+    i, j = base.nonzero()
+    off = np.nonzero(i != j)[0][0]
+    K[i[off], j[off]] = 0.0
+    K[j[off], i[off]] = 0.0
+    kept.solve(sp.csr_matrix(K), b)
+    assert kept._orders[(0, n)] is not first
