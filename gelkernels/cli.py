@@ -84,7 +84,7 @@ def _run_arguments(p, results_help, cont, cont_help, what, figures_help):
     how.add_argument("--overwrite", action="store_true", help=f"replace an existing {what} (without it, or {cont}, "
                                                              f"an existing {what} is refused)")
     p.add_argument("--threads", type=bounded_int("threads", 1, 1024), default=None,
-                   help="CPU threads of Taichi, 1..1024 (1: bitwise reproducible)")
+                   help="CPU threads (Taichi's, or Warp's host threads), 1..1024")
     p.add_argument("--no-figures", action="store_true", help=f"skip {figures_help}")
 
 

@@ -202,7 +202,7 @@ def _combine_pivots(infos):
     return PivotInfo(sign, neg)
 
 
-def _factor_solve(A, rhs, where="", pivot_threshold=0.1, orders=None, key=None):
+def _factor_solve(A, rhs, where, pivot_threshold, orders, key):
     """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, diagonal pivot threshold
     0.1, or 0 for the inertia of every factorisation), its solve and the SuperLU object (its
     PivotInfo: `_pivots`).  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
@@ -210,33 +210,29 @@ def _factor_solve(A, rhs, where="", pivot_threshold=0.1, orders=None, key=None):
     A^T are those of A).
 
     `orders` (a dict the solver keeps, `key` this block's entry) holds the ordering of the last
-    pattern seen: MMD's column order of the first factorisation of a pattern is kept, and a
-    later block of the same pattern (after its exact zeros are dropped) is permuted
-    symmetrically by it, Q A^T Q^T, and factorised in SuperLU's natural order: the same ordering,
-    the same fill, without MMD's work (a quarter of a factorisation of seed 9.1's 968 unknowns,
-    docs/performance.md, "CPU threads").  Q A^T Q^T has A's determinant and inertia."""
+    pattern seen: a block is permuted symmetrically by the MMD column order of its pattern (after
+    its exact zeros are dropped), Q A^T Q^T, and factorised in SuperLU's natural order: the same
+    ordering and fill as MMD inside SuperLU, without MMD's work on every factorisation (a quarter
+    of one of seed 9.1's 968 unknowns, docs/performance.md, "CPU threads").  A new pattern's
+    order comes from one MMD factorisation, whose factors are discarded, so that every solve of a
+    pattern runs the same factorisation whatever came before (a restarted run is bitwise the
+    uninterrupted one).  Q A^T Q^T has A's determinant and inertia."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
-    kept = None if orders is None else orders.get(key)
-    same = kept is not None and np.array_equal(kept[0], A.indptr) and np.array_equal(kept[1], A.indices)
+    opts = dict(diag_pivot_thresh=pivot_threshold, options={"SymmetricMode": True})
     try:
-        if same:
-            _, _, q, data_map, indices, indptr = kept
-            Pq = sp.csc_matrix((At.data[data_map], indices, indptr), shape=At.shape)
-            lu = spla.splu(Pq, permc_spec="NATURAL", diag_pivot_thresh=pivot_threshold,
-                           options={"SymmetricMode": True})
-        else:
-            lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=pivot_threshold,
-                           options={"SymmetricMode": True})
+        kept = orders.get(key)
+        if kept is None or not (np.array_equal(kept[0], A.indptr) and np.array_equal(kept[1], A.indices)):
+            order = spla.splu(At, permc_spec="MMD_AT_PLUS_A", **opts).perm_c
+            kept = orders[key] = (A.indptr.copy(), A.indices.copy()) + _symmetric_permutation(At, order)
+        _, _, q, data_map, indices, indptr = kept
+        lu = spla.splu(sp.csc_matrix((At.data[data_map], indices, indptr), shape=At.shape), permc_spec="NATURAL",
+                       **opts)
     except RuntimeError as exc:
         raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
                                 f"factorised (SuperLU: {str(exc).strip()})") from exc
-    if same:
-        x = np.empty_like(rhs)
-        x[q] = lu.solve(rhs[q], trans="T")
-        return x, lu
-    if orders is not None:
-        orders[key] = (A.indptr.copy(), A.indices.copy()) + _symmetric_permutation(At, lu.perm_c)
-    return lu.solve(rhs, trans="T"), lu
+    x = np.empty_like(rhs)
+    x[q] = lu.solve(rhs[q], trans="T")
+    return x, lu
 
 
 def _symmetric_permutation(At, perm_c):

@@ -51,8 +51,9 @@ def test_bad_thread_count_is_refused(threads):
 
 def test_kept_ordering_gives_the_fresh_factorisation():
     """A second tangent of the same pattern is factorised in the first one's MMD order (Q A Q^T,
-    natural order): its solution, determinant sign and inertia are those of a fresh solver's
-    factorisation; a tangent of another pattern (an exact zero more) is ordered anew."""
+    natural order): its solution, determinant sign and inertia are bitwise those of a fresh
+    solver's factorisation (a restarted run repeats the uninterrupted one) and the eigenvalues'
+    signs; a tangent of another pattern (an exact zero more) is ordered anew."""
     rng = np.random.default_rng(4)
     n = 60
     A = sp.random(n, n, density=0.15, random_state=rng)
@@ -69,7 +70,7 @@ def test_kept_ordering_gives_the_fresh_factorisation():
         assert kept._orders[(0, n)] is first      # the kept ordering was used
         fresh = DirectSolver(threads=1, inertia=True)
         ref = fresh.solve(K, b)
-        assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+        assert np.array_equal(x, ref)
         assert kept.last_pivots == fresh.last_pivots and kept.last_pivots.negative_pivots is not None
         eig = np.linalg.eigvalsh(K.toarray())
         assert kept.last_pivots.negative_pivots == int(np.sum(eig < 0))

@@ -195,6 +195,14 @@ def launch_scheduled(kernels, name, launches, args, cache=None):
                            want_K=args["want_K"], Rp=pb.Rp, Kp=pb.Kp, R=args["R"], K=args["K"])
 
 
+def _buffer(backend, a):
+    """A device array holding `a` that the host writes or reads at every call (backend.zeros
+    then assign: host memory where the backend takes it as it is, Taichi on the CPU)."""
+    buf = backend.zeros(np.shape(a))
+    backend.assign(buf, a)
+    return buf
+
+
 class _Uploaded:
     """Quadrature tables, pattern and material table of a discretisation on a backend, uploaded once."""
 
@@ -216,7 +224,7 @@ class _Uploaded:
             wq=b.array(disc.wq), ref=b.array(disc.ref), prm=b.array(self.params), sq=b.array(section.thickness_rule()),
             rowptr=b.array(pattern.rowptr), kpos=b.array(pattern.kpos), lam0=float(section.lambda0))
         self.launches = schedule(b, disc.conn, disc.n_nodes, npt=G, pattern=pattern)
-        self._x = b.array(disc.X)
+        self._x = _buffer(b, disc.X)
         self._Rv = b.zeros(pattern.ndof)
         self._Kv = b.zeros(pattern.nnz)
         self._recorded = {}              # the backend's recorded launches (WarpBackend.launch)
@@ -290,7 +298,7 @@ class ShellAssembler(_Uploaded):
 
     def __init__(self, disc, material, section, backend, params=None):
         super().__init__(disc, material, section, backend, disc.pattern, params)
-        self._phi = backend.array(self._device_phi(float(section.phi)))
+        self._phi = _buffer(backend, self._device_phi(float(section.phi)))
 
     def assemble(self, x, pressure=0.0, body_force=(0.0, 0.0, 0.0), want_K=True):
         """Residual R = F_int - F_ext (full, unconstrained) and tangent CSR data (or None)
@@ -327,8 +335,8 @@ class GelAssembler(_Uploaded):
     def __init__(self, disc, material, section, backend, pattern, params=None):
         super().__init__(disc, material, section, backend, pattern, params)
         phi0 = self._device_phi(float(section.phi))
-        self._phi_n = backend.array(phi0)
-        self._phi = backend.array(phi0)
+        self._phi_n = _buffer(backend, phi0)
+        self._phi = _buffer(backend, phi0)
         self._status = backend.zeros(self.dim)
         self._mu = backend.zeros(disc.n_nodes)
 

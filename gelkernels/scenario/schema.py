@@ -745,7 +745,8 @@ class BackendSettings(_Model):
     device: Optional[Annotated[str, Field(pattern=r"^(cpu|cuda(:[0-9]+)?)$")]] = Field(
         default=None, description="cpu, cuda or cuda:N")
     threads: Optional[int] = Field(default=None, ge=1, le=1024, description=(
-        "CPU threads of Taichi (1 gives bitwise-reproducible assembly)"))
+        "CPU threads (Taichi's threads, Warp's host threads over a colour's parts; the default "
+        "assembly is bitwise the same for any count)"))
 
 
 class Profile(_Model):

@@ -114,6 +114,7 @@ class TaichiBackend:
         self.version = ti.__version__ if isinstance(ti.__version__, str) else ".".join(map(str, ti.__version__))
 
     def array(self, a):
+        """A Taichi ndarray holding a copy of `a` (int32 or float64): for tables uploaded once."""
         a = np.ascontiguousarray(a)
         dtype = ti.i32 if a.dtype.kind in "iu" else ti.f64
         arr = ti.ndarray(dtype=dtype, shape=a.shape)
@@ -121,18 +122,29 @@ class TaichiBackend:
         return arr
 
     def zeros(self, shape):
-        arr = ti.ndarray(dtype=ti.f64, shape=shape if isinstance(shape, tuple) else (shape,))
+        """A float64 array of zeros for what the host writes or reads at every call (states,
+        residual, tangent values, status): on the CPU a numpy array, which Taichi's kernels take
+        as an external array without a copy (Taichi's ndarray from_numpy, to_numpy and fill are
+        kernel launches: 1.9 ms of seed 9.1's 12 ms assembly, docs/performance.md "CPU
+        threads"); on CUDA a ndarray."""
+        shape = shape if isinstance(shape, tuple) else (shape,)
+        if self.device == "cpu":
+            return np.zeros(shape)
+        arr = ti.ndarray(dtype=ti.f64, shape=shape)
         arr.fill(0.0)
         return arr
 
     def assign(self, arr, a):
-        arr.from_numpy(np.ascontiguousarray(a, dtype=np.float64))
+        if isinstance(arr, np.ndarray):
+            np.copyto(arr, np.reshape(a, arr.shape))
+        else:
+            arr.from_numpy(np.ascontiguousarray(a, dtype=np.float64))
 
     def clear(self, arr):
         arr.fill(0.0)
 
     def numpy(self, arr):
-        return arr.to_numpy()
+        return arr.copy() if isinstance(arr, np.ndarray) else arr.to_numpy()
 
     def device_view(self, arr):
         """A CuPy array over the memory of a float64 ndarray on CUDA, without a copy (Taichi 1.7
