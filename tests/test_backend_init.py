@@ -67,3 +67,35 @@ def test_another_device_raises():
             raise SystemExit("cuda after cpu did not raise")
     """)
     assert "already initialised on 'cpu'" in out and "'cuda'" in out
+
+
+def test_taichi_source_lookups_keep_class_kernels():
+    """The shortcuts of Taichi's source lookups (backends/taichi/backend.py
+    _shortcut_source_lookups): a translated function's source is read once and is what inspect
+    gives; a kernel defined in a data-oriented class (not a module body) still becomes a method."""
+    import inspect
+
+    import numpy as np
+    import taichi as ti
+    from taichi.lang import kernel_impl as ki
+
+    from gelkernels.backends import get_backend
+    from gelkernels.kernels import kernel_set
+
+    b = get_backend("taichi:cpu")
+    ks = kernel_set(b, "gel", 1)
+    fn = ks._ns["node_variation"].__wrapped__
+    first = ki.getsourcelines(fn)
+    assert ki.getsourcelines(fn) is first and first == inspect.getsourcelines(fn)
+    assert getattr(ki._inside_class, "shortcut", False)
+
+    @ti.data_oriented
+    class Doubler:
+        @ti.kernel
+        def run(self, a: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+            for i in a:
+                a[i] = 2.0 * a[i]
+
+    a = np.arange(4.0)
+    Doubler().run(a)
+    assert np.array_equal(a, [0.0, 2.0, 4.0, 6.0])

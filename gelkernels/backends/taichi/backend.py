@@ -1,6 +1,7 @@
 """Taichi backend: device arrays and launches; `dialect` tells gelkernels.kernels how to spell the
 neutral kernel source for Taichi."""
 import os
+import sys
 
 import numpy as np
 import taichi as ti
@@ -68,6 +69,55 @@ def _memoize_position_info():
     tu.ASTTransformerContext.get_pos_info = get_pos_info
 
 
+#: the file names of the translated kernel modules end so (kernels/lang.py run_module)
+TRANSLATED = f" [{DIALECT.name}]"
+
+
+def _shortcut_source_lookups():
+    """Answer two of Taichi's source lookups for the translated kernel modules from what is
+    known (docs/performance.md, "CPU threads"; Taichi's own path for any other code).
+
+    At every decoration Taichi asks whether the function is defined in a class by reading the
+    calling frame's source line (inspect.getframeinfo, which looks for the frame's module by
+    scanning every module in sys.modules, ~1800 here, for a file the translated modules do not
+    have; 205 decorations, 0.45 s in cProfile): a function decorated in a module's body (the
+    translated modules', Taichi's own lazily imported ones) is not in a class.  At every call site of a device function its front end
+    reads the function's source again (inspect.getsourcelines, the same scan): a translated
+    function's source is fixed for the process, so the first answer is kept.  Left alone when
+    Taichi's internals differ from what this expects."""
+    try:
+        from taichi.lang import kernel_impl as ki
+        inside, lines, sfile = ki._inside_class, ki.getsourcelines, ki.getsourcefile
+    except (ImportError, AttributeError):
+        return
+    if getattr(inside, "shortcut", False):
+        return
+
+    def _inside_class(level_of_class_stackframe):
+        try:          # the decorating frame, one below the level Taichi 1.7 reads: a module's body
+            module_body = sys._getframe(level_of_class_stackframe - 1).f_code.co_name == "<module>"
+        except ValueError:
+            module_body = False
+        return False if module_body else inside(level_of_class_stackframe + 1)
+
+    def _memo(lookup):
+        cache = {}
+
+        def known(obj):
+            code = getattr(obj, "__code__", None)
+            if code is None or not code.co_filename.endswith(TRANSLATED):
+                return lookup(obj)
+            if code not in cache:
+                cache[code] = lookup(obj)
+            return cache[code]
+        return known
+
+    _inside_class.shortcut = True
+    ki._inside_class = _inside_class
+    ki.getsourcelines = _memo(lines)
+    ki.getsourcefile = _memo(sfile)
+
+
 def _init(device, threads):
     """Initialise Taichi once per process on `device` with `threads` CPU threads (None or 0: all
     cores on the first call, and whatever is initialised on later calls).  Taichi cannot be
@@ -88,6 +138,7 @@ def _init(device, threads):
                                "start a new process")
         return
     _memoize_position_info()
+    _shortcut_source_lookups()
     kw = dict(CPU_THREADING) if device == "cpu" else {}
     if device == "cpu" and threads:
         kw["cpu_max_num_threads"] = int(threads)
