@@ -59,7 +59,20 @@ def test_run_export_info_end_to_end(short, tmp_path):
     assert r.returncode == 2 and "missing.h5" in r.stderr
 
 
+def test_sweep_shares_the_cores():
+    """A sweep's own pool of N workers runs a variant on cores // N threads (at least 1), a
+    variant's own [backend] threads as they are, one worker on all cores (None)."""
+    import os
+
+    from gelkernels.scenario.sweep import worker_threads
+
+    cores = len(os.sched_getaffinity(0))
+    assert worker_threads(1) is None and worker_threads(2, 4) == 4 and worker_threads(1, 3) == 3
+    assert worker_threads(2) == max(1, cores // 2) and worker_threads(10 * cores) == 1
+
+
 def test_sweep_matches_direct_runs(short, tmp_path):
+    """Two workers (each on its share of the cores) give the direct run's result bit for bit."""
     r = _gelshell("sweep", short, "--set", "material.chi=0.1,0.3", "--workers", "2", "--backend", "warp:cpu",
                   "--out", tmp_path / "sw", "--quiet", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

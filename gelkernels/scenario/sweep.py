@@ -6,7 +6,9 @@ Cartesian product (or, with mode='zip', the values taken together).  Every varia
 validated before any runs; each writes its own results file <out>/<name>_<k>.h5, and
 <out>/sweep.json lists the variants, their overrides and outcomes.  The executor is any
 concurrent.futures.Executor (default: a process pool with `workers` processes, spawn start);
-a variant's result does not depend on which worker ran it.
+a variant's result does not depend on which worker ran it.  The sweep's own pool shares the
+cores out: a variant that does not set [backend] threads runs on cores // workers CPU threads
+(`worker_threads`), instead of every worker starting threads for all cores.
 
 Dead workers (issue 14): a variant lost with a dead worker (BrokenProcessPool) is re-run on a
 fresh pool (at most workers.RETRIES times; only for the sweep's own pool); every loss is
@@ -47,13 +49,24 @@ def expand_sweep(scenario, axes, mode="product"):
     return out
 
 
+def worker_threads(workers, threads=None):
+    """CPU threads of one variant in a pool of `workers` processes: the variant's own [backend]
+    threads when set, else the process's cores (its CPU affinity) shared out, at least 1; None
+    (all cores) for one worker."""
+    if threads is not None or workers <= 1:
+        return threads
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, cores // workers)
+
+
 def _run_variant(args):
     """Worker entry point (top level so process pools can pickle it).  Existing files were
     checked before the sweep started, so a variant replaces what a lost attempt left."""
-    scn_dict, path, backend, device = args
+    scn_dict, path, backend, device, threads = args
     from .run import run
 
-    o = run(scn_dict, backend=backend, device=device, results=path, quiet=True, figures=False, overwrite=True)
+    o = run(scn_dict, backend=backend, device=device, results=path, quiet=True, figures=False, overwrite=True,
+            threads=threads)
     return {"results": o.results, "completed": o.completed, "message": o.message, "n_steps": o.n_steps,
             "wall_s": o.wall_s}
 
@@ -72,18 +85,20 @@ def run_sweep(scenario, axes, out_dir, mode="product", workers=None, executor=No
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"--workers: {workers!r} (allowed: workers >= 1)")
     variants = expand_sweep(scenario, axes, mode)
+    own = executor is None
+    n_pool = workers or min(len(variants), os.cpu_count() or 1)
     records, jobs = [], []
     for k, (ov, scn) in enumerate(variants):
         path = os.path.join(out_dir, f"{scn.name}_{k:03d}.h5")
         records.append({"index": k, "overrides": ov, "results": path})
-        jobs.append((scn.to_dict(), path, backend, device))
+        threads = worker_threads(n_pool, scn.backend.threads) if own else scn.backend.threads
+        jobs.append((scn.to_dict(), path, backend, device, threads))
     existing = [j[1] for j in jobs if os.path.lexists(j[1])]
     if existing and not overwrite:
         raise OutputExistsError(f"{len(existing)} variant results files exist (first: {existing[0]}); pass "
                                 "--overwrite to replace them (nothing was written)")
     check_target(jobs[0][1], overwrite=True, field="--out")
     os.makedirs(out_dir, exist_ok=True)
-    own = executor is None
     pools = []
 
     def get_pool():
@@ -91,7 +106,7 @@ def run_sweep(scenario, axes, out_dir, mode="product", workers=None, executor=No
         if own:
             if pools:
                 pools[-1].shutdown(wait=False, cancel_futures=True)
-            pools.append(spawn_pool(workers or min(len(jobs), os.cpu_count() or 1)))
+            pools.append(spawn_pool(n_pool))
             return pools[-1]
         if pools:
             return None               # a caller's executor cannot be rebuilt here
