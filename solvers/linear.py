@@ -25,13 +25,14 @@ solvers").
   K, B the scaled displacement block and constraint rows, g = 1; (K + g B^T B)^-1 by one AMG
   cycle (it is SPD even where K alone is singular on the C0 space, e.g. interface hinges).
 """
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+
+from gelkernels.backends import cpu_cores
 
 
 class LinearSolverError(RuntimeError):
@@ -59,7 +60,7 @@ class DirectSolver:
     def __init__(self, threads=None, inertia=False):
         if threads is not None and (int(threads) != threads or threads < 1):
             raise ValueError(f"threads must be an integer >= 1 or None, got {threads!r}")
-        self.threads = int(threads) if threads is not None else _cpu_count()
+        self.threads = int(threads) if threads is not None else cpu_cores()
         # inertia: diagonal pivots only (pivot threshold 0), so that every factorisation of a
         # symmetric tangent gives its inertia (PivotInfo); the default threshold 0.1 may pivot
         # off the diagonal, and then only the determinant's sign is known
@@ -139,12 +140,6 @@ class DirectSolver:
         self.stats["blocks"] = len(bounds) - 1
         self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds)
         return perm, bounds
-
-
-def _cpu_count():
-    """CPUs this process may run on (its affinity where the OS has one, else os.cpu_count())."""
-    affinity = getattr(os, "sched_getaffinity", None)
-    return len(affinity(0)) if affinity else (os.cpu_count() or 1)
 
 
 def _scaled_rows(K, d, lo, hi):

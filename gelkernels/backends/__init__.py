@@ -22,6 +22,12 @@ def parse_spec(spec=None, device=None):
     return name, dev
 
 
+def cpu_cores():
+    """CPUs this process may run on (its affinity where the OS has one, else os.cpu_count())."""
+    affinity = getattr(os, "sched_getaffinity", None)
+    return len(affinity(0)) if affinity else (os.cpu_count() or 1)
+
+
 def get_backend(spec=None, device=None, threads=None):
     """Return the (process-wide, cached) backend object for a spec such as 'warp:cpu'.
 

@@ -154,7 +154,7 @@ def schedule(backend, conn, n_nodes, mode=None, npt=None, pattern=None):
     lists = [backend.array(c) for c in classes]
     if mode == "points" and npt is not None and pattern is not None:
         return Schedule(lists, target=1, points=PointBuffer(backend, conn, classes, npt, pattern))
-    threads = getattr(backend, "host_threads", 1)
+    threads = backend.host_threads
     parts = None
     if threads > 1:
         parts = [[backend.array(p) for p in np.array_split(c, min(threads, len(c)))] for c in classes]

@@ -55,8 +55,9 @@ def worker_threads(workers, threads=None):
     (all cores) for one worker."""
     if threads is not None or workers <= 1:
         return threads
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, cores // workers)
+    from gelkernels.backends import cpu_cores
+
+    return max(1, cpu_cores() // workers)
 
 
 def _run_variant(args):

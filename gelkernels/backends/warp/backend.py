@@ -1,12 +1,12 @@
 """Warp backend: device arrays and launches; `dialect` tells gelkernels.kernels how to spell the
 neutral kernel source for Warp."""
-import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import warp as wp
 
+from .. import cpu_cores
 from ..banner import framework_output
 from .dialect import DIALECT
 
@@ -36,7 +36,7 @@ def host_threads(device, threads):
         return 1
     if threads is not None and (int(threads) != threads or threads < 0):
         raise ValueError(f"threads must be an integer >= 1, or None/0 for all cores, got {threads!r}")
-    return int(threads) if threads else len(os.sched_getaffinity(0))
+    return int(threads) if threads else cpu_cores()
 
 
 class WarpBackend:
@@ -100,31 +100,36 @@ class WarpBackend:
         if cache is None:
             wp.launch(kernel, dim=dim, inputs=args, device=self._wdev)
             return
-        key = _launch_key(kernel, dim, args)
-        cmd = cache.get(key)
-        if cmd is None:
-            cmd = wp.launch(kernel, dim=dim, inputs=args, device=self._wdev, record_cmd=True)
-            cache[key] = cmd
-        else:
-            for i, a in enumerate(args):
-                if not isinstance(a, wp.array):
-                    cmd.set_param_at_index(i, a)
-        cmd.launch()
+        self._command(kernel, dim, args, cache).launch()
 
     def launch_concurrent(self, kernel, runs, cache=None):
         """Launch `kernel` once per (dim, args) of `runs` at the same time, the first on this
         thread and the others on pool threads (Warp's CPU launch releases the GIL while it runs);
         returns when all have finished.  The runs must not write one entry (KernelSet.launch_parts).
-        Without a cache, or while a run has no recorded launch yet (the first launch loads the
-        module), they run one after the other."""
-        if len(runs) == 1 or cache is None or any(_launch_key(kernel, d, a) not in cache for d, a in runs):
+        The launches are recorded (the first records load the module) and their scalars set on
+        this thread; without a cache they run one after the other."""
+        if len(runs) == 1 or cache is None:
             for dim, args in runs:
                 self.launch(kernel, dim, args, cache)
             return
-        futures = [_pool(len(runs) - 1).submit(self.launch, kernel, dim, args, cache) for dim, args in runs[1:]]
-        self.launch(kernel, *runs[0], cache)
+        cmds = [self._command(kernel, dim, args, cache) for dim, args in runs]
+        futures = [_pool(len(cmds) - 1).submit(cmd.launch) for cmd in cmds[1:]]
+        cmds[0].launch()
         for f in futures:
             f.result()
+
+    def _command(self, kernel, dim, args, cache):
+        """The launch of `kernel` over `dim` recorded in `cache` for its array arguments (recorded
+        on first use), with the scalar arguments of `args` set."""
+        key = _launch_key(kernel, dim, args)
+        cmd = cache.get(key)
+        if cmd is None:
+            cmd = cache[key] = wp.launch(kernel, dim=dim, inputs=args, device=self._wdev, record_cmd=True)
+        else:
+            for i, a in enumerate(args):
+                if not isinstance(a, wp.array):
+                    cmd.set_param_at_index(i, a)
+        return cmd
 
     def synchronize(self):
         wp.synchronize_device(self._wdev)
