@@ -28,7 +28,7 @@ pack() {   # $1 archive name, $2 folder of part aa, $3 folder of part ab, $4... 
 rm -rf .wa .wb .wc .wd .we && mkdir .wa .wb .wc .wd .we
 
 # .wa: Taichi and what the image lacks, with their dependencies, less what the image has
-get -d "$WORK/a" taichi==1.7.4 pydantic kneed pytest meshio pyamg dill
+get -d "$WORK/a" taichi==1.7.4 pydantic kneed pytest meshio pyamg dill threadpoolctl
 for f in "$WORK"/a/*.whl; do
     case $(basename "$f") in
         numpy-*|scipy-*|rich-*|markdown*|mdurl-*|pygments-*|Pygments-*|colorama-*|packaging-*) ;;

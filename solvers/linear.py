@@ -11,7 +11,10 @@ solvers").
   reuse a symbolic factorisation across calls; scikit-umfpack (which could) does not build on
   this platform without SuiteSparse, so it is not offered.  What is reused is the ordering:
   the MMD order of a pattern's first factorisation permutes the later tangents of that pattern
-  symmetrically, which SuperLU then factorises in natural order (`_factor_solve`).
+  symmetrically, which SuperLU then factorises in natural order (`_factor_solve`).  A single
+  block whose band in reverse Cuthill-McKee order costs at most a few times SuperLU's
+  operations (small sheets: seed 9.1's 968 unknowns) is factorised by LAPACK's banded LU
+  instead, about twice as fast there (`_plan`, docs/performance.md, "Banded LU").
 - "cudss" (solvers/cudss.py): NVIDIA cuDSS on the GPU through nvmath-python, the pattern
   analysed once, numeric refactorisation per call, the reduced system extracted and solved on
   the device; "auto": "cudss" where a GPU, CuPy, nvmath-python and cuDSS are present, else
@@ -40,12 +43,15 @@ class LinearSolverError(RuntimeError):
 
 
 class DirectSolver:
-    """Sparse LU (SuperLU) of each Newton tangent, diagonally scaled, in symmetric mode.
+    """Sparse LU (SuperLU) of each Newton tangent, diagonally scaled, in symmetric mode, or
+    LAPACK's banded LU where a single block's band is cheaper (`_plan`).
 
     A tangent that falls apart into independent blocks (the members of a stacked batch,
-    gelkernels/model/stacked.py, or any disconnected system) is factorised block by block in a thread
-    pool: SuperLU releases the GIL, so the blocks of an N-member stack run on `threads` cores at
-    once, and each block gets the same ordering and pivots as that member solved alone.  The
+    gelkernels/model/stacked.py, or any disconnected system) is factorised block by block by
+    SuperLU in a thread pool: SuperLU releases the GIL, so the blocks of an N-member stack run
+    on `threads` cores at once, and each block gets the ordering and pivots that SuperLU gives
+    that member solved alone (a member solved alone may take the banded LU: the same solution
+    to round-off, not bitwise).  The
     blocks are the connected components of the matrix graph (scipy.sparse.csgraph), found once
     per sparsity pattern; more than 4 x threads components are merged, in order, into 4 x
     threads block-diagonal chunks of similar size.  `threads`: worker threads (None: the
@@ -70,7 +76,7 @@ class DirectSolver:
         self._pool = None
         self._lus = None          # SuperLU objects of the last factorisation, one per block
         self._last_pivots = None
-        self._orders = {}         # per block (lo, hi): the ordering of its last pattern (_factor_solve)
+        self._orders = {}         # per block (lo, hi): the plan of its last pattern (_factor_solve)
 
     def matrix(self, reduced, full_data):
         """The reduced tangent on the host (the FreeDofMap's scatter)."""
@@ -94,7 +100,11 @@ class DirectSolver:
             lo, hi = lo_hi
             where = "" if len(bounds) == 2 else f" (independent block of rows {lo}:{hi})"
             return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where, self.pivot_threshold,
-                                 self._orders, (lo, hi))
+                                 self._orders, (lo, hi), banded)
+
+        # the banded LU holds the GIL (scipy's LAPACK wrappers): a system of independent blocks
+        # keeps SuperLU, whose blocks run in parallel threads; the inertia mode pivots on the diagonal
+        banded = len(bounds) == 2 and self.pivot_threshold > 0
 
         if len(bounds) == 2:
             parts = [block((0, K.shape[0]))]
@@ -183,7 +193,14 @@ def _permutation_sign(perm):
 
 def _pivots(lu):
     """PivotInfo of a SuperLU factorisation Pr A Pc = L U (L unit lower triangular): det A =
-    sign(Pr) sign(Pc) prod(diag U); inertia from diag U when Pr = Pc^T (perm_r == perm_c)."""
+    sign(Pr) sign(Pc) prod(diag U); inertia from diag U when Pr = Pc^T (perm_r == perm_c).  Of a
+    banded LU (_BandFactor) of P A P^T: det A = (-1)^(row interchanges) prod(diag U), the inertia
+    from diag U when no row was interchanged (then P A P^T = L U without pivoting: L D L^T for a
+    symmetric A)."""
+    if isinstance(lu, _BandFactor):
+        swaps = int(np.count_nonzero(lu.piv != np.arange(lu.piv.size)))
+        neg = int(np.sum(lu.diag_u < 0))
+        return PivotInfo(-1 if (swaps + neg) % 2 else 1, neg if swaps == 0 else None)
     du = lu.U.diagonal()
     sign = _permutation_sign(lu.perm_r) * _permutation_sign(lu.perm_c) * (-1 if np.sum(du < 0) % 2 else 1)
     symmetric = np.array_equal(lu.perm_r, lu.perm_c)
@@ -197,37 +214,138 @@ def _combine_pivots(infos):
     return PivotInfo(sign, neg)
 
 
-def _factor_solve(A, rhs, where, pivot_threshold, orders, key):
-    """SuperLU of one scaled block (MMD on A^T + A, symmetric mode, diagonal pivot threshold
-    0.1, or 0 for the inertia of every factorisation), its solve and the SuperLU object (its
-    PivotInfo: `_pivots`).  The CSR arrays of A are the CSC arrays of A^T: SuperLU factorises
-    A^T without a format conversion and solves A x = rhs as (A^T)^T x = rhs (det and inertia of
-    A^T are those of A).
+def _factor_solve(A, rhs, where, pivot_threshold, orders, key, banded):
+    """The factorisation of one scaled block, its solve and the factor object (its PivotInfo:
+    `_pivots`): SuperLU (MMD on A^T + A, symmetric mode, diagonal pivot threshold 0.1, or 0 for
+    the inertia of every factorisation), or, where `banded` allows it and it costs fewer
+    operations by the measure of `_plan`, LAPACK's banded LU in a reverse Cuthill-McKee order.
 
-    `orders` (a dict the solver keeps, `key` this block's entry) holds the ordering of the last
-    pattern seen: a block is permuted symmetrically by the MMD column order of its pattern (after
-    its exact zeros are dropped), Q A^T Q^T, and factorised in SuperLU's natural order: the same
-    ordering and fill as MMD inside SuperLU, without MMD's work on every factorisation (a quarter
-    of one of seed 9.1's 968 unknowns, docs/performance.md, "CPU threads").  A new pattern's
-    order comes from one MMD factorisation, whose factors are discarded, so that every solve of a
-    pattern runs the same factorisation whatever came before (a restarted run is bitwise the
-    uninterrupted one).  Q A^T Q^T has A's determinant and inertia."""
+    `orders` (a dict the solver keeps, `key` this block's entry) holds the plan of the last
+    pattern seen (`_plan`), so that the ordering work is done once per pattern and every solve of
+    a pattern runs the same factorisation whatever came before (a restarted run is bitwise the
+    uninterrupted one)."""
+    kept = orders.get(key)
+    if kept is None or not (np.array_equal(kept.indptr, A.indptr) and np.array_equal(kept.indices, A.indices)):
+        kept = orders[key] = _plan(A, pivot_threshold, banded, where)
+    return kept.factor_solve(A, rhs, where)
+
+
+def _superlu_options(pivot_threshold):
+    return dict(diag_pivot_thresh=pivot_threshold, options={"SymmetricMode": True})
+
+
+def _superlu_error(where, exc):
+    return LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
+                             f"factorised (SuperLU: {str(exc).strip()})")
+
+
+# A pattern is factorised by LAPACK's banded LU when that takes at most BAND_ADVANTAGE times
+# SuperLU's floating-point operations: dense band kernels ran 8-9x faster per operation than
+# SuperLU's on the Newton tangents of gel sheets of 288 to 6888 unknowns, one thread
+# (docs/performance.md, "Banded LU"), so the band wins below a ratio of about 8.
+BAND_ADVANTAGE = 6.0
+_BLAS = None          # threadpoolctl's controller, made at the first banded factorisation
+
+
+def _plan(A, pivot_threshold, banded, where):
+    """How one pattern of a scaled block is factorised. The MMD column order of SuperLU's
+    factorisation of A^T (A's CSR arrays are A^T's CSC arrays) gives SuperLU's plan: Q A^T Q^T
+    in natural order, the same ordering and fill as MMD inside SuperLU without MMD's work on every
+    factorisation (a quarter of one of seed 9.1's, docs/performance.md, "CPU threads"); that
+    factorisation's factors are discarded.  Where `banded` (not for the inertia of every
+    factorisation: the band LU pivots by rows) and a band of A in reverse Cuthill-McKee order,
+    P A P^T with lower and upper bandwidths kl, ku, costs 2 n kl (kl + ku) operations at most
+    BAND_ADVANTAGE times SuperLU's (sum over the pivots of 2 |L column| |U row|) and takes at
+    most 4 times SuperLU's factor entries of memory, the plan is LAPACK's dgbtrf/dgbtrs
+    (partial pivoting) instead."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
-    opts = dict(diag_pivot_thresh=pivot_threshold, options={"SymmetricMode": True})
     try:
-        kept = orders.get(key)
-        if kept is None or not (np.array_equal(kept[0], A.indptr) and np.array_equal(kept[1], A.indices)):
-            order = spla.splu(At, permc_spec="MMD_AT_PLUS_A", **opts).perm_c
-            kept = orders[key] = (A.indptr.copy(), A.indices.copy()) + _symmetric_permutation(At, order)
-        _, _, q, data_map, indices, indptr = kept
-        lu = spla.splu(sp.csc_matrix((At.data[data_map], indices, indptr), shape=At.shape), permc_spec="NATURAL",
-                       **opts)
+        lu = spla.splu(At, permc_spec="MMD_AT_PLUS_A", **_superlu_options(pivot_threshold))
     except RuntimeError as exc:
-        raise LinearSolverError(f"direct solver: the tangent{where} is singular or could not be "
-                                f"factorised (SuperLU: {str(exc).strip()})") from exc
-    x = np.empty_like(rhs)
-    x[q] = lu.solve(rhs[q], trans="T")
-    return x, lu
+        raise _superlu_error(where, exc) from exc
+    if banded and A.shape[0] > 1:
+        lc = np.diff(lu.L.tocsc().indptr) - 1.0
+        ur = np.diff(lu.U.tocsr().indptr) - 1.0
+        superlu_ops = float(np.sum(2.0 * lc * ur + lc))
+        band = _BandPlan.of(A)
+        if (band.operations <= BAND_ADVANTAGE * superlu_ops
+                and band.storage <= 4 * (lu.L.nnz + lu.U.nnz)):
+            return band
+    return _SuperLUPlan(A, At, lu.perm_c, pivot_threshold)
+
+
+class _SuperLUPlan:
+    """SuperLU of Q A^T Q^T in natural order, Q from MMD (`_plan`); solves A x = rhs as
+    (A^T)^T x = rhs (det and inertia of A^T, and of Q A^T Q^T, are those of A)."""
+
+    def __init__(self, A, At, perm_c, pivot_threshold):
+        self.indptr, self.indices = A.indptr.copy(), A.indices.copy()
+        self.q, self.data_map, self.p_indices, self.p_indptr = _symmetric_permutation(At, perm_c)
+        self.options = _superlu_options(pivot_threshold)
+
+    def factor_solve(self, A, rhs, where):
+        q = self.q
+        try:
+            lu = spla.splu(sp.csc_matrix((A.data[self.data_map], self.p_indices, self.p_indptr), shape=A.shape),
+                           permc_spec="NATURAL", **self.options)
+        except RuntimeError as exc:
+            raise _superlu_error(where, exc) from exc
+        x = np.empty_like(rhs)
+        x[q] = lu.solve(rhs[q], trans="T")
+        return x, lu
+
+
+class _BandPlan:
+    """LAPACK's banded LU with partial pivoting (dgbtrf, dgbtrs through scipy.linalg.lapack) of
+    P A P^T, P a reverse Cuthill-McKee order of A + A^T's graph, on one BLAS thread (threadpoolctl:
+    the band is narrow, and more threads were slower, docs/performance.md, "Banded LU").  The
+    band storage (2 kl + ku + 1 rows, n columns, Fortran order) is kept with the plan and
+    overwritten by every factorisation; `flat` places A's entries in it."""
+
+    def __init__(self, A, p, kl, ku, flat):
+        self.indptr, self.indices = A.indptr.copy(), A.indices.copy()
+        self.p, self.kl, self.ku, self.flat = p, kl, ku, flat
+        self.ab = np.zeros((2 * kl + ku + 1, A.shape[0]), order="F")
+        self.storage = self.ab.size
+        self.operations = 2.0 * A.shape[0] * kl * (kl + ku)
+
+    @classmethod
+    def of(cls, A):
+        n = A.shape[0]
+        G = sp.csr_matrix((np.ones(A.nnz), A.indices, A.indptr), shape=A.shape)
+        p = csgraph.reverse_cuthill_mckee((G + G.T).tocsr(), symmetric_mode=True).astype(np.int64)
+        pinv = np.empty(n, dtype=np.int64)
+        pinv[p] = np.arange(n)
+        rows = pinv[np.repeat(np.arange(n), np.diff(A.indptr))]
+        cols = pinv[A.indices]
+        kl, ku = int(max(0, np.max(rows - cols))), int(max(0, np.max(cols - rows)))
+        return cls(A, p, kl, ku, (kl + ku + rows - cols) + cols * (2 * kl + ku + 1))
+
+    def factor_solve(self, A, rhs, where):
+        from scipy.linalg import lapack
+        global _BLAS
+        if _BLAS is None:
+            from threadpoolctl import ThreadpoolController
+            _BLAS = ThreadpoolController()
+        ab, p = self.ab, self.p
+        ab.fill(0.0)
+        ab.reshape(-1, order="F")[self.flat] = A.data
+        with _BLAS.limit(limits=1, user_api="blas"):
+            lub, piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=1)
+            if info > 0:
+                raise LinearSolverError(f"direct solver: the tangent{where} is singular (banded LU: "
+                                        f"zero pivot {info} of {A.shape[0]})")
+            y, info = lapack.dgbtrs(lub, self.kl, self.ku, rhs[p], piv)
+        x = np.empty_like(rhs)
+        x[p] = y
+        return x, _BandFactor(lub[self.kl + self.ku].copy(), piv.copy())
+
+
+class _BandFactor:
+    """What `_pivots` needs of a banded LU: the diagonal of U and the row interchanges."""
+
+    def __init__(self, diag_u, piv):
+        self.diag_u, self.piv = diag_u, piv
 
 
 def _symmetric_permutation(At, perm_c):

@@ -99,3 +99,16 @@ def test_taichi_source_lookups_keep_class_kernels():
     a = np.arange(4.0)
     Doubler().run(a)
     assert np.array_equal(a, [0.0, 2.0, 4.0, 6.0])
+
+
+def test_recorded_launch_cache_is_bounded():
+    """A caller that passes new arrays at every call records anew each time; its cache starts
+    over when full instead of keeping every record's arrays alive."""
+    from gelkernels.backends import RECORDED_LAUNCHES, recorded
+
+    cache, made = {}, []
+    for k in range(RECORDED_LAUNCHES + 5):
+        rec = recorded(cache, ("kernel", k), lambda: made.append(1) or object())
+        assert cache[("kernel", k)] is rec
+    assert len(made) == RECORDED_LAUNCHES + 5 and len(cache) == 5
+    assert recorded(cache, ("kernel", RECORDED_LAUNCHES + 4), lambda: 1 / 0) is rec

@@ -82,3 +82,102 @@ def test_kept_ordering_gives_the_fresh_factorisation():
     K[j[off], i[off]] = 0.0
     kept.solve(sp.csr_matrix(K), b)
     assert kept._orders[(0, n)] is not first
+
+
+def _strip(nx, ny, block=4, seed=0, shift=0.0):
+    """A nonsymmetric tangent-like matrix of an nx x ny grid of nodes with `block` dofs each,
+    coupled to the nodes within two rows and columns (a quadratic spline patch's pattern)."""
+    rng = np.random.default_rng(seed)
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols = [], []
+    for dx in range(-2, 3):
+        for dy in range(-2, 3):
+            a = idx[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)].ravel()
+            b = idx[max(0, dx):nx - max(0, -dx) or None, max(0, dy):ny - max(0, -dy) or None].ravel()
+            rows.append(a)
+            cols.append(b)
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    br = (r[:, None] * block + np.arange(block)).repeat(block, axis=1).ravel()
+    bc = np.tile(c[:, None] * block + np.arange(block), (1, block)).ravel()
+    n = nx * ny * block
+    K = sp.csr_matrix((rng.standard_normal(br.size), (br, bc)), shape=(n, n))
+    K = K + sp.diags(np.full(n, 30.0 + shift))
+    return sp.csr_matrix(K)
+
+
+def test_narrow_band_takes_the_banded_lu():
+    """A long strip's tangent (seed 9.1's shape, smaller) is factorised by the banded LU: the
+    solution is SuperLU's to round-off, several right-hand sides at once, the determinant's sign
+    is the matrix's, a second tangent of the pattern reuses the plan and gives bitwise the fresh
+    solver's solution (a restarted run repeats the uninterrupted one)."""
+    from solvers.linear import _BandPlan, _SuperLUPlan
+
+    K = _strip(20, 5)
+    n = K.shape[0]
+    rng = np.random.default_rng(2)
+    b = rng.standard_normal((n, 2))
+    s = DirectSolver(threads=1)
+    x = s.solve(K, b)
+    plan = s._orders[(0, n)]
+    assert isinstance(plan, _BandPlan) and plan.kl < n // 4
+    ref = spla.spsolve(sp.csc_matrix(K), b)
+    assert np.abs(x - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert s.last_pivots.det_sign == np.linalg.slogdet(K.toarray())[0]
+    K2 = K.copy()
+    K2.data = K2.data * (1.0 + 0.1 * rng.standard_normal(K2.nnz))
+    x2 = s.solve(K2, b[:, 0])
+    assert s._orders[(0, n)] is plan
+    assert np.array_equal(x2, DirectSolver(threads=1).solve(K2, b[:, 0]))
+    inertia = DirectSolver(threads=1, inertia=True)     # diagonal pivots: always SuperLU
+    xi = inertia.solve(K, b)
+    assert isinstance(inertia._orders[(0, n)], _SuperLUPlan)
+    assert np.abs(xi - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_banded_lu_gives_the_inertia_without_interchanges():
+    """A symmetric, strongly diagonally dominant indefinite strip: partial pivoting interchanges
+    no rows, and the banded LU's pivots count the negative eigenvalues."""
+    K = _strip(16, 4, seed=3)
+    K = sp.csr_matrix(0.5 * (K + K.T))
+    n = K.shape[0]
+    d = np.where(np.arange(n) % 7 == 0, -200.0, 200.0)
+    K = sp.csr_matrix(K + sp.diags(d))
+    s = DirectSolver(threads=1)
+    s.solve(K, np.ones(n))
+    eig = np.linalg.eigvalsh(K.toarray())
+    assert s.last_pivots.negative_pivots == int(np.sum(eig < 0)) > 0
+    assert s.last_pivots.det_sign == (-1 if np.sum(eig < 0) % 2 else 1)
+
+
+def test_wide_band_and_blocks_keep_superlu():
+    """Where the band costs many times SuperLU's operations (a pattern that couples far-apart
+    unknowns), and for independent blocks solved in threads, the plan is SuperLU's."""
+    from solvers.linear import _SuperLUPlan
+
+    rng = np.random.default_rng(5)
+    n = 400
+    A = sp.random(n, n, density=0.01, random_state=rng)
+    K = sp.csr_matrix(A + A.T + sp.eye(n) * 10.0)
+    s = DirectSolver(threads=1)
+    x = s.solve(K, np.ones(n))
+    assert isinstance(s._orders[(0, n)], _SuperLUPlan)
+    assert np.abs(K @ x - 1.0).max() <= 1e-10
+    stack = sp.block_diag([_strip(10, 3, seed=k) for k in range(3)]).tocsr()
+    s2 = DirectSolver(threads=2)
+    s2.solve(stack, np.ones(stack.shape[0]))
+    assert s2.stats["blocks"] == 3
+    assert all(isinstance(p, _SuperLUPlan) for p in s2._orders.values())
+
+
+def test_singular_banded_tangent_is_reported():
+    """A tangent of a banded pattern whose row 5 repeats row 6 (same pattern: one node's dofs;
+    equal entries in columns 5 and 6, so that the diagonal scaling keeps the rows equal): the
+    banded LU meets an exact zero pivot and says so."""
+    K = _strip(12, 3)
+    s = DirectSolver(threads=1)
+    s.solve(K, np.ones(K.shape[0]))
+    K2 = K.tolil()
+    K2[6, 5] = K2[6, 6]
+    K2[5, :] = K2[6, :]
+    with pytest.raises(LinearSolverError, match=r"singular \(banded LU: zero pivot"):
+        s.solve(sp.csr_matrix(K2), np.ones(K.shape[0]))

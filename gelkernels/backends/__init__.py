@@ -28,6 +28,22 @@ def cpu_cores():
     return len(affinity(0)) if affinity else (os.cpu_count() or 1)
 
 
+#: most recorded launches a caller's cache holds (the backends' `launch` with a cache): a record
+#: keeps its arrays alive and is keyed on their ids, so a caller that passed new arrays at every
+#: call would grow its cache without end; a full cache starts over
+RECORDED_LAUNCHES = 256
+
+
+def recorded(cache, key, record):
+    """The recorded launch of `key` in a caller's `cache`, made by `record()` when missing."""
+    rec = cache.get(key)
+    if rec is None:
+        if len(cache) >= RECORDED_LAUNCHES:
+            cache.clear()
+        rec = cache[key] = record()
+    return rec
+
+
 def get_backend(spec=None, device=None, threads=None):
     """Return the (process-wide, cached) backend object for a spec such as 'warp:cpu'.
 

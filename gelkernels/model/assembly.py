@@ -339,6 +339,7 @@ class GelAssembler(_Uploaded):
         self._phi = _buffer(backend, phi0)
         self._status = backend.zeros(self.dim)
         self._mu = backend.zeros(disc.n_nodes)
+        self._sens = None             # the sensitivity kernels' adjoint and outputs (_adjoint_inputs)
 
     @property
     def phi(self):
@@ -374,9 +375,16 @@ class GelAssembler(_Uploaded):
         adjoint = np.ascontiguousarray(adjoint, dtype=np.float64).reshape(-1)
         if adjoint.size != self.pattern.ndof:
             raise ValueError(f"adjoint: {adjoint.size} entries, expected {self.pattern.ndof}")
-        self.backend.assign(self._x, np.asarray(x, dtype=np.float64).reshape(-1, 3))
-        self.backend.assign(self._mu, np.asarray(mu, dtype=np.float64))
-        return self.backend.array(adjoint)
+        b = self.backend
+        b.assign(self._x, np.asarray(x, dtype=np.float64).reshape(-1, 3))
+        b.assign(self._mu, np.asarray(mu, dtype=np.float64))
+        if self._sens is None:      # the same arrays at every call: the launches stay recorded
+            self._sens = dict(adj=b.zeros(self.pattern.ndof), out=b.zeros(self.params.shape),
+                              Rz=b.zeros(self.pattern.ndof))
+        b.assign(self._sens["adj"], adjoint)
+        for name in ("out", "Rz"):
+            b.clear(self._sens[name])
+        return self._sens["adj"]
 
     def parameter_partials(self, x, mu, dt, adjoint):
         """adjoint . dR/dp per quadrature point and material slot, (E, G, L * NPRM), at fixed (x, mu)
@@ -384,7 +392,7 @@ class GelAssembler(_Uploaded):
         entry per residual row (4 per control point); the phi history and warm start are those of
         the last assembly.  The PRM_TD column assumes a flat dry reference (B_hat = 0)."""
         b, adj = self.backend, self._adjoint_inputs(x, mu, adjoint)
-        out = b.zeros(self.params.shape)
+        out = self._sens["out"]
         self._launch("gel_parameter_partials", mu=self._mu, phi_n=self._phi_n, phi_it=self._phi, dt=float(dt),
                      adj=adj, out=out)
         return b.numpy(out)
@@ -395,6 +403,6 @@ class GelAssembler(_Uploaded):
         parameter partials (E, G, L * NPRM)) for the next step's adjoint `adjoint`; phi is solved
         from the warm start of the last assembly or set_history."""
         b, adj = self.backend, self._adjoint_inputs(x, mu, adjoint)
-        out, Rz = b.zeros(self.params.shape), b.zeros(self.pattern.ndof)
+        out, Rz = self._sens["out"], self._sens["Rz"]
         self._launch("gel_history_partials", mu=self._mu, phi_it=self._phi, adj=adj, Rz=Rz, out=out)
         return b.numpy(Rz), b.numpy(out)

@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import taichi as ti
 
+from .. import recorded
 from ..banner import framework_output
 from .dialect import DIALECT
 
@@ -212,12 +213,76 @@ class TaichiBackend:
         return cupy.ndarray((n,), dtype=cupy.float64, memptr=cupy.cuda.MemoryPointer(mem, 0))
 
     def launch(self, kernel, dim, args, cache=None):
-        kernel(*args)
+        """Launch `kernel` with `args` (its grid is in the kernel).  With a `cache` dict (owned by
+        the caller, an assembler) a launch on the CPU is recorded once per kernel and set of array
+        arguments and replayed with the scalar arguments set anew (`_RecordedLaunch`): Taichi's
+        argument checks and packing took about 0.25 ms of Python per launch, nine launches per
+        assembly (docs/performance.md, "Recorded Taichi launches").  On CUDA Taichi's launch
+        replaces the context's argument buffer by a device copy, so a context cannot be replayed
+        there: every launch goes through Taichi."""
+        if cache is None or self.device != "cpu":
+            kernel(*args)
+            return
+        key = (id(kernel),) + tuple(None if isinstance(a, _SCALARS) else id(a) for a in args)
+        recorded(cache, key, lambda: _RecordedLaunch(kernel, args)).launch(args)
 
     def launch_concurrent(self, kernel, runs, cache=None):
         """The runs' launches one after the other (host_threads = 1)."""
-        for _, args in runs:
-            kernel(*args)
+        for dim, args in runs:
+            self.launch(kernel, dim, args, cache)
 
     def synchronize(self):
         ti.sync()
+
+
+_SCALARS = (int, float, np.integer, np.floating)
+
+
+class _RecordedLaunch:
+    """One Taichi CPU launch of a kernel whose array arguments were set once: the compiled kernel
+    (Taichi's `ensure_compiled` with the first call's arguments, then its offline or online
+    cache) and a launch context holding every array as a raw host pointer with its shape, a
+    Taichi ndarray included (on the CPU its memory is host memory).  `launch(args)` sets the
+    scalar arguments and runs the kernel: the context is reused as it is, which Taichi 1.7's CPU
+    launcher allows for external arrays (it only rewrites their pointers with the same values).
+    The record keeps the first call's arrays alive, so that their ids, the key of a record, stay
+    theirs; a later call must pass the same arrays (TaichiBackend.launch keys on them)."""
+
+    def __init__(self, kernel, args):
+        from taichi.lang import impl
+        from taichi.types import primitive_types
+        from taichi.lang.util import to_numpy_type
+
+        prim = kernel._primal
+        t_kernel = prim.compiled_kernels[prim.ensure_compiled(*args)]
+        self._prog = prog = impl.get_runtime().prog
+        self._compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
+        self._ctx = ctx = t_kernel.make_launch_context()
+        self._arrays = [a for a in args if not isinstance(a, _SCALARS)]
+        self._scalars = []
+        if len(prim.arguments) != len(args):
+            raise TypeError(f"taichi kernel {prim.func.__name__}: {len(args)} arguments for "
+                            f"{len(prim.arguments)} parameters")
+        for i, (param, a) in enumerate(zip(prim.arguments, args)):
+            ann = param.annotation
+            if isinstance(a, np.ndarray):
+                if not a.flags.c_contiguous:
+                    raise ValueError(f"taichi kernel {prim.func.__name__}: argument {param.name} is not "
+                                     "C-contiguous")
+                ctx.set_arg_external_array_with_shape((i,), int(a.ctypes.data), a.nbytes, list(a.shape), 0)
+            elif isinstance(a, ti.lang._ndarray.Ndarray):
+                nbytes = int(np.prod(a.shape)) * np.dtype(to_numpy_type(a.dtype)).itemsize
+                ctx.set_arg_external_array_with_shape((i,), int(prog.get_ndarray_data_ptr_as_int(a.arr)), nbytes,
+                                                      list(a.shape), 0)
+            elif id(ann) in primitive_types.integer_type_ids:
+                self._scalars.append((i, ctx.set_arg_int, int))
+            elif id(ann) in primitive_types.real_type_ids:
+                self._scalars.append((i, ctx.set_arg_float, float))
+            else:
+                raise TypeError(f"taichi kernel {prim.func.__name__}: argument {param.name} of type "
+                                f"{type(a).__name__} cannot be recorded")
+
+    def launch(self, args):
+        for i, setter, cast in self._scalars:
+            setter((i,), cast(args[i]))
+        self._prog.launch_kernel(self._compiled, self._ctx)

@@ -6,7 +6,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import warp as wp
 
-from .. import cpu_cores
+from .. import cpu_cores, recorded
 from ..banner import framework_output
 from .dialect import DIALECT
 
@@ -122,13 +122,13 @@ class WarpBackend:
         """The launch of `kernel` over `dim` recorded in `cache` for its array arguments (recorded
         on first use), with the scalar arguments of `args` set."""
         key = _launch_key(kernel, dim, args)
-        cmd = cache.get(key)
-        if cmd is None:
-            cmd = cache[key] = wp.launch(kernel, dim=dim, inputs=args, device=self._wdev, record_cmd=True)
-        else:
-            for i, a in enumerate(args):
-                if not isinstance(a, wp.array):
-                    cmd.set_param_at_index(i, a)
+        if key not in cache:
+            return recorded(cache, key, lambda: wp.launch(kernel, dim=dim, inputs=args, device=self._wdev,
+                                                          record_cmd=True))
+        cmd = cache[key]
+        for i, a in enumerate(args):
+            if not isinstance(a, wp.array):
+                cmd.set_param_at_index(i, a)
         return cmd
 
     def synchronize(self):
