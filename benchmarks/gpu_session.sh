@@ -37,6 +37,8 @@
 #   points-warp-all (carries .wc, instead of points-warp) every Warp gpu case but cudss
 #   points-warp   (carries .wc) unpack Warp; Warp's gpu tests of the element kernels and the
 #                               transient; seed 9.1 on warp:cuda, points then atomic; assembly
+# The tests and seed 9.1 in five calls: taichi-tests (.wa) install and Taichi's gpu tests, then
+#   points-wb, seed-c, seed-d, seed-cudss as below
 # Seed 9.1 with cuDSS for the Newton solves, five calls back to back:
 #   seed-a (carries .wa) install; points-wb (.wb); seed-c (.wc) unpack Warp; seed-d (.wd) keep
 #   cuDSS's first part; seed-cudss (.we) install cuDSS; seed 9.1 on warp:cuda with cudss and with
@@ -216,6 +218,10 @@ points-taichi)
     ;;
 points-wb)
     cp .wb/warp.part.aa /tmp/
+    ;;
+taichi-tests)   # install; Taichi's gpu tests (then points-wb, seed-c, seed-d, seed-cudss)
+    install_taichi
+    gpu_tests taichi 160
     ;;
 seed-a)
     install_taichi
