@@ -244,6 +244,7 @@ def _superlu_error(where, exc):
 # SuperLU's on the Newton tangents of gel sheets of 288 to 6888 unknowns, one thread
 # (docs/performance.md, "Banded LU"), so the band wins below a ratio of about 8.
 BAND_ADVANTAGE = 6.0
+BAND_STORAGE = 4.0    # and when its storage is at most this many times SuperLU's factor entries
 _BLAS = None          # threadpoolctl's controller, made at the first banded factorisation
 
 
@@ -256,7 +257,7 @@ def _plan(A, pivot_threshold, banded, where):
     factorisation: the band LU pivots by rows) and a band of A in reverse Cuthill-McKee order,
     P A P^T with lower and upper bandwidths kl, ku, costs 2 n kl (kl + ku) operations at most
     BAND_ADVANTAGE times SuperLU's (sum over the pivots of 2 |L column| |U row|) and takes at
-    most 4 times SuperLU's factor entries of memory, the plan is LAPACK's dgbtrf/dgbtrs
+    most BAND_STORAGE times SuperLU's factor entries of memory, the plan is LAPACK's dgbtrf/dgbtrs
     (partial pivoting) instead."""
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
     try:
@@ -269,7 +270,7 @@ def _plan(A, pivot_threshold, banded, where):
         superlu_ops = float(np.sum(2.0 * lc * ur + lc))
         band = _BandPlan.of(A)
         if (band.operations <= BAND_ADVANTAGE * superlu_ops
-                and band.storage <= 4 * (lu.L.nnz + lu.U.nnz)):
+                and band.storage <= BAND_STORAGE * (lu.L.nnz + lu.U.nnz)):
             return band
     return _SuperLUPlan(A, At, lu.perm_c, pivot_threshold)
 
