@@ -7,7 +7,9 @@ the L x L system H dphi = -omega_phi, H = Psi_phiphi - mu diag(C_l'') (LDL^T, `l
 [lo_l, hi_l] per layer from the sign of omega_phi_l linearised at the other layers' Newton values
 (omega_phi_l + sum_{n != l} H_ln dphi_n, which has the sign of -dphi_l; one layer: omega_phi): a
 component whose Newton value leaves its bracket, or every component when H is not positive definite,
-is bisected instead. With one layer (and in flat states, where the layers decouple) the brackets
+is bisected instead (a Newton step at round-off, below, is taken wherever it lands: at a root phi
+has just become a bracket end, and a step below half an ulp rounds onto it; bisecting there cost
+up to 50 iterations of a point warm-started at its root). With one layer (and in flat states, where the layers decouple) the brackets
 only shrink; otherwise a layer's bracket, found at the other layers' old phi, is widened after each
 iteration by twice the first-order shift of its root, sum_n |H_mn/H_mm| |dphi_n|. Converged when
 every component took a Newton step of |dphi_l| <= 2e-15 phi_l or has a collapsed bracket (F5 asks
@@ -152,9 +154,14 @@ def solve_phi(a: vec3, b: vec3, A: vec3, B: vec3, mu: f64, phi0: layvec, lp: lay
             if pd == 1:
                 for m in range(NL):
                     new = phi[m] + d[m]
-                    if new > lo[m] and new < hi[m]:
-                        if abs(new - phi[m]) <= PHI_RTOL * phi[m]:
-                            conv[m] = 1.0
+                    if abs(new - phi[m]) <= PHI_RTOL * phi[m]:
+                        # a step at round-off is converged even where it does not land strictly
+                        # inside the bracket: at a root, phi itself just became a bracket end
+                        # and a step below half an ulp rounds to it
+                        conv[m] = 1.0
+                        phi[m] = new
+                        newton[m] = 1.0
+                    elif new > lo[m] and new < hi[m]:
                         phi[m] = new
                         newton[m] = 1.0
         else:
