@@ -117,3 +117,27 @@ def test_assembler_names_the_failing_point(backend):
     x[4, 2] = 5.0                     # a spike: curvature radius far below the thickness
     with pytest.raises(LocalSolveError, match="element 0, quadrature point"):
         asm.assemble(x, np.zeros(d.n_nodes), 1.0, False)
+
+
+def test_local_solve_warm_started_at_its_root_stops_at_once(backend):
+    """Warm-started at its own solution, the local solve stops within a few Newton iterations
+    (most after one: the step it computes there is at round-off; a strongly swollen point whose
+    residual's round-off (~1e-13) makes the step 5e-15..1e-14 of phi, above PHI_RTOL, takes a
+    few steps of that size until one is below it), from the dry state to strongly swollen
+    stretches and bent sheets, and returns that solution to round-off.  Before the fix a step
+    that rounded onto the bracket end phi had just become was rejected, and the point was
+    bisected from [phi, 1]: up to 43 iterations on these states, 3.6 on average."""
+    bk = get_backend(backend)
+    rng = np.random.default_rng(1)
+    n = 400
+    lam = 0.999 ** (-1 / 3) * (1 + 1.5 * rng.random(n))
+    a = np.column_stack([lam ** 2, lam ** 2 * (1 + 0.1 * rng.random(n)), 0.05 * rng.standard_normal(n)])
+    b = 0.02 * rng.standard_normal((n, 3))
+    A = np.array([1.0, 1.0, 0.0]) * 0.999 ** (-2 / 3)
+    st = _states(a, b, A, np.zeros(3), 0.5, rng.uniform(-3e4, 0.0, n))
+    phi, _, ok = local_phi(bk, GEL, SEC, st)
+    assert ok.all()
+    st[:, 12] = phi
+    phi2, its, ok2 = local_phi(bk, GEL, SEC, st)
+    assert ok2.all() and its.max() <= 8 and its.mean() <= 2.0, np.bincount(its)
+    assert np.abs(phi2 - phi).max() <= 1e-14
