@@ -251,6 +251,10 @@ points-warp)
         --tag _gpu_warp_atomic
     step 60 python3 bench_assembly.py --configs warp:cuda --sizes 10 20 64 256 --repeats 3 --tag _gpu_warp_points
     ;;
+warp-gel)   # after points-wb: Warp's gpu cases of the gel kernels (the local solve, the adjoint)
+    unpack_warp
+    gpu_tests warp 260 "warp and (gel_coupled or gel_laminate or gel_transient or gel_fields or design_gradient)"
+    ;;
 points-warp-all)   # after points-wb: every Warp gpu case but cudss (Warp compiles them cold: ~7 min)
     unpack_warp
     gpu_tests warp 480 "warp and not cudss"
