@@ -144,7 +144,11 @@ def design_gradient(spec):
 def gel_sheet(spec, n=8, mu0_J=0.0):
     """The coupled gel sheet of benchmarks/bench_newton_split.py (10 x 10 x 1 mm, seed gel,
     pinned at X1 = 0, solvent contact at X1 = L: seed 9.1's conditions) with n x n quadratic
-    elements, at the start of its first step (dt = 10 s, F8): (model, state)."""
+    elements, at the start of its first step (dt = 10 s, F8): (model, state).  Unlike seed 9.1
+    its rotation about the pinned edge is held (the second control-point row's z fixed): the
+    flat sheet's first tangents are singular in that hinge mode (a singular value 7e-18 of the
+    scaled tangent's 3), so whether a direct solver met an exact zero pivot there was a matter
+    of round-off."""
     from gelkernels.inverse.problems import seed_gel
     from gelkernels.model.gel import GelModel
     from gelkernels.nurbs.geometry import rectangle
@@ -152,6 +156,7 @@ def gel_sheet(spec, n=8, mu0_J=0.0):
 
     m = GelModel(rectangle(10.0, 10.0, nx=n, ny=n), seed_gel(), 1.0, mu0=mu0_J * J_PER_MOL, backend=spec)
     m.fix("u0", "xyz")
+    m.fix("u0", "z", layer=1)
     m.solvent_contact("u1")
     z, phi = m.initial_state()
     m.begin_step(10.0, phi)

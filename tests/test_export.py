@@ -71,13 +71,16 @@ def test_vtu_and_xdmf_read_back(results, tmp_path):
 def test_exported_phi_stays_within_the_quadrature_values(results, tmp_path):
     """The exported phi (and J = 1/phi) of every output lies within the range of the stored
     quadrature-point values, also in the layer at the solvent edge (the consistent L2 projection
-    overshot there; issue 16, item 7), on a fine sample grid."""
+    overshot there by 8e-4; issue 16, item 7), on a fine sample grid; a sample's convex
+    combination of point values may round a few ulps beyond them (4 ulps of phi allowed)."""
     paths = export_results(results, tmp_path / "vtk", samples=(61, 41), formats=("vtu",))
     with Results(results) as r:
         for i, p in enumerate(sorted(paths)):
             q = r.phi(i)
             phi = meshio.read(p).point_data["phi"]
-            assert q.min() <= phi.min() and phi.max() <= q.max(), (i, phi.min(), q.min(), phi.max(), q.max())
+            ulps = 4 * np.finfo(float).eps * np.abs(q).max()
+            assert q.min() - ulps <= phi.min() and phi.max() <= q.max() + ulps, (i, phi.min(), q.min(), phi.max(),
+                                                                               q.max())
         assert np.ptp(r.phi(-1)) > 0.01                   # the last output does have a layer (old: 8e-4 below)
 
 
