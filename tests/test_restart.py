@@ -4,6 +4,7 @@ reproduces the uninterrupted run bitwise, and a CLI run killed with SIGKILL and 
 taichi:cpu with 2 threads: the assembly is deterministic, docs/architecture.md), for backward
 Euler and for the error-controlled BDF2 program (F8.1), whose checkpoint carries its past."""
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -12,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from gelkernels.io.integrity import ResultsIntegrityError
 from gelkernels.io.results import Results
 from gelkernels.scenario import build_model, load_scenario, transient_arguments
 from solvers.transient import solve_transient
@@ -85,6 +87,36 @@ def _kill_after(cmd, path, n_steps, cwd):
     assert p.returncode == -signal.SIGKILL
 
 
+def _chunk_bytes(path, name, coord):
+    """(byte offset, size) in the file of the chunk of dataset `name` at `coord`."""
+    with Results(path) as r:
+        info = r.f[name].id.get_chunk_info_by_coord(coord)
+    return info.byte_offset, info.size
+
+
+def _scramble(path, offset, size):
+    with open(path, "r+b") as fh:
+        fh.seek(offset + size // 3)
+        fh.write(bytes((7 + i) % 256 for i in range(size // 3)))
+
+
+def _tear_spare_slot(cut, tmp_path):
+    """A kill while the writer rewrote the spare checkpoint slot can leave that slot torn; the
+    file is still verified and restartable (the slot in use is intact), while a torn slot in
+    use is refused naming its dataset."""
+    with Results(cut) as c:
+        k = c._slot()
+    bad = tmp_path / "torn_in_use.h5"
+    shutil.copy(cut, bad)
+    _scramble(cut, *_chunk_bytes(cut, "checkpoint/z", (1 - k, 0, 0)))
+    with Results(cut) as c:
+        c.verify()
+        assert c._slot() == k
+    _scramble(bad, *_chunk_bytes(bad, "checkpoint/z", (k, 0, 0)))
+    with Results(bad) as b, pytest.raises(ResultsIntegrityError, match="checkpoint/z"):
+        b.verify()
+
+
 @pytest.mark.parametrize("spec, extra, bdf2", [("warp:cpu", [], False), ("taichi:cpu", ["--threads", "2"], False),
                                                ("warp:cpu", [], True)],
                          ids=["warp-cpu", "taichi-cpu-2threads-quadratic-start", "warp-cpu-bdf2"])
@@ -103,6 +135,8 @@ def test_killed_run_restarts_to_the_same_final_state(tmp_path, spec, extra, bdf2
         done = c.n_steps
         assert not c.completed and 30 <= done < total
         assert np.array_equal(c.steps()["t"], a.steps()["t"][:done])
+    if not extra and not bdf2:
+        _tear_spare_slot(cut, tmp_path)
     other = load_dict(scen)
     other["material"]["chi"] = 0.2
     r = subprocess.run(_cli("run", write(other, tmp_path / "other.toml"), "--results", str(cut), "--restart", *base),

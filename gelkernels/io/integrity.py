@@ -205,16 +205,19 @@ def digest_arrays(*arrays):
     return h.hexdigest()
 
 
-def read_all(f, path):
+def read_all(f, path, rows=None):
     """Read every dataset of an open results file (each Fletcher32 chunk is checked on read);
-    raises ResultsIntegrityError naming the first dataset that fails."""
+    raises ResultsIntegrityError naming the first dataset that fails.  `rows` (dataset name ->
+    index) reads only that row of a dataset: a checkpoint slot's datasets in the slot in use,
+    since a run killed while writing the other slot may have left that one torn."""
     bad = []
+    rows = rows or {}
 
     def visit(name, obj):
-        """Read one dataset, noting the first that fails."""
+        """Read one dataset (or its row of `rows`), noting the first that fails."""
         if isinstance(obj, h5py.Dataset) and not bad:
             try:
-                obj[()]
+                obj[rows[name]] if name in rows else obj[()]
             except OSError as exc:
                 bad.append((name, str(exc)))
 

@@ -591,15 +591,18 @@ class Results:
     def verify(self):
         """Check the whole file before it is trusted (restart): every dataset's Fletcher32
         checksums, the digest of the checkpoint slot in use and the status digest.  Raises
-        ResultsIntegrityError naming the dataset that fails."""
-        read_all(self.f, self.path)
+        ResultsIntegrityError naming the dataset that fails.  Of the checkpoint only the slot in use
+        is read: the writer rewrites the other one at every step, so a run killed meanwhile may have
+        left it torn (a write cut at a page boundary), and it is never read again."""
+        slot = self.format_version >= 2 and self.is_gel and self.n_steps
+        k = self._slot() if slot else None
+        names = _slot_names(self.f["checkpoint"]) if slot else ()
+        read_all(self.f, self.path, {f"checkpoint/{name}": k for name in names + ("digest",)} if slot else None)
         if self.format_version < 2:
             return
         self.verify_status()
-        if self.is_gel and self.n_steps:
-            k = self._slot()
+        if slot:
             cp = self.f["checkpoint"]
-            names = _slot_names(cp)
             if cp["digest"][k].decode() != _checkpoint_digest(*(cp[n][k] for n in names)):
                 for name in names:
                     if not np.all(np.isfinite(cp[name][k])):
@@ -761,12 +764,20 @@ class Results:
         return mon[:, 0], mon[:, 1]
 
     def _slot(self):
+        """The checkpoint slot of the last finished step, its state row read row by row: the other
+        slot's row may be torn by a kill while it was being written (verify)."""
         n = self.n_steps
-        st = self._read("checkpoint/state")
-        hit = np.nonzero(st[:, 3] == n)[0]
-        if not hit.size:
-            raise ValueError(f"{self.path}: no complete checkpoint for step {n}")
-        return int(hit[0])
+        torn = None
+        for k in range(self.f["checkpoint/state"].shape[0]):
+            try:
+                if self.f["checkpoint/state"][k][3] == n:
+                    return k
+            except OSError as exc:
+                torn = exc
+        if torn is not None:
+            raise ResultsIntegrityError(self.path, "checkpoint/state",
+                                        f"fails its checksum ({str(torn).splitlines()[0]})")
+        raise ValueError(f"{self.path}: no complete checkpoint for step {n}")
 
     def checkpoint(self):
         """The TransientState after the last finished step (None before the first step)."""
