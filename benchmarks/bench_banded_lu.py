@@ -80,10 +80,8 @@ def operations(K):
     A = linear._scaled_rows(K, d, 0, K.shape[0])
     At = sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape[::-1])
     lu = linear.spla.splu(At, permc_spec="MMD_AT_PLUS_A", **linear._superlu_options(0.1))
-    lc = np.diff(lu.L.tocsc().indptr) - 1.0
-    ur = np.diff(lu.U.tocsr().indptr) - 1.0
     band = linear._BandPlan.of(A)
-    return float(np.sum(2.0 * lc * ur + lc)), band.operations, band.kl, band.ku
+    return linear._superlu_operations(lu), band.operations, band.kl, band.ku
 
 
 def main():

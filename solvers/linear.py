@@ -29,6 +29,7 @@ solvers").
   cycle (it is SPD even where K alone is singular on the C0 space, e.g. interface hinges).
 """
 from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
@@ -74,7 +75,7 @@ class DirectSolver:
         self.stats = {"solves": 0, "blocks": 1}
         self._pattern = None      # (indptr, indices, permutation or None, chunk bounds)
         self._pool = None
-        self._lus = None          # SuperLU objects of the last factorisation, one per block
+        self._lus = None          # per block of the last factorisation: its PivotInfo, made on call
         self._last_pivots = None
         self._orders = {}         # per block (lo, hi): the plan of its last pattern (_factor_solve)
 
@@ -128,7 +129,7 @@ class DirectSolver:
         factorisation, and a Newton solve never asks for them).  The factors are kept until the
         next solve starts."""
         if self._last_pivots is None and self._lus is not None:
-            self._last_pivots = _combine_pivots([_pivots(lu) for lu in self._lus])
+            self._last_pivots = _combine_pivots([pivots() for pivots in self._lus])
         return self._last_pivots
 
     def _blocks(self, K):
@@ -193,18 +194,20 @@ def _permutation_sign(perm):
 
 def _pivots(lu):
     """PivotInfo of a SuperLU factorisation Pr A Pc = L U (L unit lower triangular): det A =
-    sign(Pr) sign(Pc) prod(diag U); inertia from diag U when Pr = Pc^T (perm_r == perm_c).  Of a
-    banded LU (_BandFactor) of P A P^T: det A = (-1)^(row interchanges) prod(diag U), the inertia
-    from diag U when no row was interchanged (then P A P^T = L U without pivoting: L D L^T for a
-    symmetric A)."""
-    if isinstance(lu, _BandFactor):
-        swaps = int(np.count_nonzero(lu.piv != np.arange(lu.piv.size)))
-        neg = int(np.sum(lu.diag_u < 0))
-        return PivotInfo(-1 if (swaps + neg) % 2 else 1, neg if swaps == 0 else None)
+    sign(Pr) sign(Pc) prod(diag U); inertia from diag U when Pr = Pc^T (perm_r == perm_c)."""
     du = lu.U.diagonal()
     sign = _permutation_sign(lu.perm_r) * _permutation_sign(lu.perm_c) * (-1 if np.sum(du < 0) % 2 else 1)
     symmetric = np.array_equal(lu.perm_r, lu.perm_c)
     return PivotInfo(sign, int(np.sum(du < 0)) if symmetric else None)
+
+
+def _band_pivots(diag_u, piv):
+    """PivotInfo of a banded LU of P A P^T (LAPACK's row interchanges `piv`, 0-based): det A =
+    (-1)^(interchanges) prod(diag U), the inertia from diag U when no row was interchanged (then
+    P A P^T = L U without pivoting: L D L^T for a symmetric A)."""
+    swaps = int(np.count_nonzero(piv != np.arange(piv.size)))
+    neg = int(np.sum(diag_u < 0))
+    return PivotInfo(-1 if (swaps + neg) % 2 else 1, neg if swaps == 0 else None)
 
 
 def _combine_pivots(infos):
@@ -215,8 +218,8 @@ def _combine_pivots(infos):
 
 
 def _factor_solve(A, rhs, where, pivot_threshold, orders, key, banded):
-    """The factorisation of one scaled block, its solve and the factor object (its PivotInfo:
-    `_pivots`): SuperLU (MMD on A^T + A, symmetric mode, diagonal pivot threshold 0.1, or 0 for
+    """The factorisation of one scaled block, its solve and a callable making its PivotInfo
+    (`_pivots`, `_band_pivots`): SuperLU (MMD on A^T + A, symmetric mode, diagonal pivot threshold 0.1, or 0 for
     the inertia of every factorisation), or, where `banded` allows it and it costs fewer
     operations by the measure of `_plan`, LAPACK's banded LU in a reverse Cuthill-McKee order.
 
@@ -265,14 +268,19 @@ def _plan(A, pivot_threshold, banded, where):
     except RuntimeError as exc:
         raise _superlu_error(where, exc) from exc
     if banded and A.shape[0] > 1:
-        lc = np.diff(lu.L.tocsc().indptr) - 1.0
-        ur = np.diff(lu.U.tocsr().indptr) - 1.0
-        superlu_ops = float(np.sum(2.0 * lc * ur + lc))
         band = _BandPlan.of(A)
-        if (band.operations <= BAND_ADVANTAGE * superlu_ops
+        if (band.operations <= BAND_ADVANTAGE * _superlu_operations(lu)
                 and band.storage <= BAND_STORAGE * (lu.L.nnz + lu.U.nnz)):
             return band
     return _SuperLUPlan(A, At, lu.perm_c, pivot_threshold)
+
+
+def _superlu_operations(lu):
+    """Floating-point operations of a SuperLU factorisation: over its pivots, 2 |L column| |U row|
+    multiply-adds and |L column| divisions (the diagonal excluded)."""
+    lc = np.diff(lu.L.tocsc().indptr) - 1.0
+    ur = np.diff(lu.U.tocsr().indptr) - 1.0
+    return float(np.sum(2.0 * lc * ur + lc))
 
 
 class _SuperLUPlan:
@@ -293,21 +301,22 @@ class _SuperLUPlan:
             raise _superlu_error(where, exc) from exc
         x = np.empty_like(rhs)
         x[q] = lu.solve(rhs[q], trans="T")
-        return x, lu
+        return x, partial(_pivots, lu)
 
 
 class _BandPlan:
     """LAPACK's banded LU with partial pivoting (dgbtrf, dgbtrs through scipy.linalg.lapack) of
     P A P^T, P a reverse Cuthill-McKee order of A + A^T's graph, on one BLAS thread (threadpoolctl:
     the band is narrow, and more threads were slower, docs/performance.md, "Banded LU").  The
-    band storage (2 kl + ku + 1 rows, n columns, Fortran order) is kept with the plan and
+    band storage (2 kl + ku + 1 rows, n columns, Fortran order) is made at the first
+    factorisation (a plan whose cost `_plan` rejects never allocates it), kept with the plan and
     overwritten by every factorisation; `flat` places A's entries in it."""
 
     def __init__(self, A, p, kl, ku, flat):
         self.indptr, self.indices = A.indptr.copy(), A.indices.copy()
         self.p, self.kl, self.ku, self.flat = p, kl, ku, flat
-        self.ab = np.zeros((2 * kl + ku + 1, A.shape[0]), order="F")
-        self.storage = self.ab.size
+        self.ab = None
+        self.storage = (2 * kl + ku + 1) * A.shape[0]
         self.operations = 2.0 * A.shape[0] * kl * (kl + ku)
 
     @classmethod
@@ -328,6 +337,8 @@ class _BandPlan:
         if _BLAS is None:
             from threadpoolctl import ThreadpoolController
             _BLAS = ThreadpoolController()
+        if self.ab is None:
+            self.ab = np.zeros((2 * self.kl + self.ku + 1, A.shape[0]), order="F")
         ab, p = self.ab, self.p
         ab.fill(0.0)
         ab.reshape(-1, order="F")[self.flat] = A.data
@@ -339,14 +350,7 @@ class _BandPlan:
             y, info = lapack.dgbtrs(lub, self.kl, self.ku, rhs[p], piv)
         x = np.empty_like(rhs)
         x[p] = y
-        return x, _BandFactor(lub[self.kl + self.ku].copy(), piv.copy())
-
-
-class _BandFactor:
-    """What `_pivots` needs of a banded LU: the diagonal of U and the row interchanges."""
-
-    def __init__(self, diag_u, piv):
-        self.diag_u, self.piv = diag_u, piv
+        return x, partial(_band_pivots, lub[self.kl + self.ku].copy(), piv.copy())
 
 
 def _symmetric_permutation(At, perm_c):

@@ -84,7 +84,7 @@ def test_kept_ordering_gives_the_fresh_factorisation():
     assert kept._orders[(0, n)] is not first
 
 
-def _strip(nx, ny, block=4, seed=0, shift=0.0):
+def _strip(nx, ny, block=4, seed=0):
     """A nonsymmetric tangent-like matrix of an nx x ny grid of nodes with `block` dofs each,
     coupled to the nodes within two rows and columns (a quadratic spline patch's pattern)."""
     rng = np.random.default_rng(seed)
@@ -101,7 +101,7 @@ def _strip(nx, ny, block=4, seed=0, shift=0.0):
     bc = np.tile(c[:, None] * block + np.arange(block), (1, block)).ravel()
     n = nx * ny * block
     K = sp.csr_matrix((rng.standard_normal(br.size), (br, bc)), shape=(n, n))
-    K = K + sp.diags(np.full(n, 30.0 + shift))
+    K = K + sp.diags(np.full(n, 30.0))
     return sp.csr_matrix(K)
 
 

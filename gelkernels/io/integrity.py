@@ -211,7 +211,7 @@ def read_all(f, path, rows=None):
     index) reads only that row of a dataset: a checkpoint slot's datasets in the slot in use,
     since a run killed while writing the other slot may have left that one torn."""
     bad = []
-    rows = rows or {}
+    rows = rows or {}      # None: every dataset whole
 
     def visit(name, obj):
         """Read one dataset (or its row of `rows`), noting the first that fails."""

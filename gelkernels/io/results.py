@@ -595,9 +595,12 @@ class Results:
         is read: the writer rewrites the other one at every step, so a run killed meanwhile may have
         left it torn (a write cut at a page boundary), and it is never read again."""
         slot = self.format_version >= 2 and self.is_gel and self.n_steps
-        k = self._slot() if slot else None
-        names = _slot_names(self.f["checkpoint"]) if slot else ()
-        read_all(self.f, self.path, {f"checkpoint/{name}": k for name in names + ("digest",)} if slot else None)
+        rows = {}
+        if slot:
+            k = self._slot()
+            names = _slot_names(self.f["checkpoint"])
+            rows = {f"checkpoint/{name}": k for name in names + ("digest",)}
+        read_all(self.f, self.path, rows)
         if self.format_version < 2:
             return
         self.verify_status()

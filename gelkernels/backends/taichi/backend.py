@@ -223,8 +223,7 @@ class TaichiBackend:
         if cache is None or self.device != "cpu":
             kernel(*args)
             return
-        key = (id(kernel),) + tuple(None if isinstance(a, _SCALARS) else id(a) for a in args)
-        recorded(cache, key, lambda: _RecordedLaunch(kernel, args)).launch(args)
+        recorded(cache, _launch_key(kernel, args), lambda: _RecordedLaunch(kernel, args)).launch(args)
 
     def launch_concurrent(self, kernel, runs, cache=None):
         """The runs' launches one after the other (host_threads = 1)."""
@@ -236,6 +235,12 @@ class TaichiBackend:
 
 
 _SCALARS = (int, float, np.integer, np.floating)
+
+
+def _launch_key(kernel, args):
+    """The key of a recorded launch: kernel and the identity of its array arguments (the grid is
+    in a Taichi kernel's arguments)."""
+    return (id(kernel),) + tuple(None if isinstance(a, _SCALARS) else id(a) for a in args)
 
 
 class _RecordedLaunch:

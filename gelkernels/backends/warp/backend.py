@@ -121,11 +121,8 @@ class WarpBackend:
     def _command(self, kernel, dim, args, cache):
         """The launch of `kernel` over `dim` recorded in `cache` for its array arguments (recorded
         on first use), with the scalar arguments of `args` set."""
-        key = _launch_key(kernel, dim, args)
-        if key not in cache:
-            return recorded(cache, key, lambda: wp.launch(kernel, dim=dim, inputs=args, device=self._wdev,
-                                                          record_cmd=True))
-        cmd = cache[key]
+        cmd = recorded(cache, _launch_key(kernel, dim, args),
+                       lambda: wp.launch(kernel, dim=dim, inputs=args, device=self._wdev, record_cmd=True))
         for i, a in enumerate(args):
             if not isinstance(a, wp.array):
                 cmd.set_param_at_index(i, a)
