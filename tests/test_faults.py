@@ -14,12 +14,13 @@ import subprocess
 import sys
 import time
 
+import h5py
 import numpy as np
 import pytest
 
 from gelkernels.cli import main
 from gelkernels.io.integrity import open_results
-from gelkernels.io.results import Results
+from gelkernels.io.results import PAGE, Results
 
 from .inverse_helpers import AnalyticProblem, analytic_measurements
 from .scenario_util import EXAMPLES, ROOT, SMALL, load_dict, to_toml, write
@@ -75,13 +76,14 @@ def _mount_tmpfs(path, size):
 
 
 def test_full_disk_stops_at_once_keeps_steps_and_restarts_bitwise(ref, tmp_path):
-    """A results file system with 80 kB (the full run's file has 96 kB, with the material table):
+    """A results file system with 100 kB (the full run's file has 123 kB in pages, with the
+    material table):
     the run stops at the first failed write with exit 3 and one line; the file holds the steps
     it finished (equal to the uninterrupted run's), is not marked complete and passes its
     checksums; after space is freed --restart ends bitwise in the uninterrupted run's final
     state."""
     fs = tmp_path / "fs"
-    if not _mount_tmpfs(fs, "80k"):
+    if not _mount_tmpfs(fs, "100k"):
         pytest.skip("cannot mount a tmpfs here (test_full_disk_injected_enospc covers the logic)")
     try:
         res = fs / "r.h5"
@@ -109,29 +111,37 @@ def test_full_disk_stops_at_once_keeps_steps_and_restarts_bitwise(ref, tmp_path)
         subprocess.run(["umount", str(fs)], capture_output=True)
 
 
-def test_full_disk_injected_enospc(ref, tmp_path, monkeypatch, capsys):
-    """The same at the h5py layer (no tmpfs needed): a dataset write raising ENOSPC after 200
-    writes stops the run with exit 3; the restart without the fault is bitwise."""
+@pytest.mark.parametrize("where", ["dataset-write", "file-flush"])
+def test_full_disk_injected_enospc(ref, tmp_path, monkeypatch, capsys, where):
+    """The same at the h5py layer (no tmpfs needed): ENOSPC after 200 dataset writes (h5py
+    raises OSError) or after 30 file flushes (h5py raises RuntimeError, which a tmpfs of 104 kB
+    hit: the run then crashed at exit) stops the run with exit 3 and one line; the restart
+    without the fault is bitwise."""
     import errno
 
     import h5py
 
     res = tmp_path / "r.h5"
-    real, count = h5py.Dataset.__setitem__, [0]
+    cls, name, limit = (h5py.Dataset, "__setitem__", 200) if where == "dataset-write" else (h5py.File, "flush", 30)
+    real, count = getattr(cls, name), [0]
 
-    def full(self, key, value):
-        """Dataset.__setitem__ that fails with ENOSPC after 200 writes."""
+    def full(self, *args):
+        """The h5py call, failing as h5py does on a full disk after `limit` calls."""
         count[0] += 1
-        if count[0] > 200:
+        if count[0] > limit and where == "dataset-write":
             raise OSError(errno.ENOSPC, "Can't write data (file write failed: errno = 28, error message = "
                                         "'No space left on device')")
-        return real(self, key, value)
+        if count[0] > limit:
+            raise RuntimeError("Unable to synchronously flush file (file write failed: time = now, filename = "
+                               "'r.h5', file descriptor = 4, errno = 28, error message = 'No space left on device', "
+                               "buf = 0x1, total write size = 346, bytes this sub-write = 346, offset = 102400)")
+        return real(self, *args)
 
-    monkeypatch.setattr(h5py.Dataset, "__setitem__", full)
+    monkeypatch.setattr(cls, name, full)
     assert main(["run", str(SMALL), "--results", str(res), *BASE]) == 3
     err = [ln for ln in capsys.readouterr().err.strip().splitlines() if "CUDA" not in ln]
-    assert len(err) == 1 and "No space left on device" in err[0] and "finished steps kept" in err[0]
-    monkeypatch.setattr(h5py.Dataset, "__setitem__", real)
+    assert len(err) == 1 and "No space left on device" in err[0] and "finished steps kept" in err[0], err
+    monkeypatch.setattr(cls, name, real)
     with Results(res) as c:
         c.verify()
         assert not c.completed and 5 < c.n_steps < 151
@@ -191,6 +201,57 @@ def test_truncated_file_fails_fast_everywhere(ref, tmp_path, which):
         assert "damaged: truncated" in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert time.monotonic() - t0 < 30
     assert _sha(bad) == digest and not (tmp_path / "vtk").exists() and not (tmp_path / "fig").exists()
+
+
+# ------------------------------------------------------------------ 3b. writes torn by a kill
+def _chunks(f):
+    """(dataset name, dataset, byte offset, size) of every chunk of an open results file."""
+    out = []
+
+    def visit(name, ds):
+        if isinstance(ds, h5py.Dataset) and ds.chunks:
+            for i in range(ds.id.get_num_chunks()):
+                c = ds.id.get_chunk_info(i)
+                out.append((name, ds, c.byte_offset, c.size))
+
+    f.visititems(visit)
+    return out
+
+
+@pytest.mark.parametrize("which", ["complete", "killed"])
+def test_chunks_rewritten_in_place_lie_within_one_page(ref, which):
+    """Linux checks for a fatal signal between the pages of a write(), so a SIGKILL can cut one
+    at a page boundary.  The writer rewrites the partly filled last chunk of every appended
+    dataset (and the status) in place, so each such chunk must fit and lie within one file page:
+    in HDF5's default layout 16 of 29 straddled two, and a killed run's /steps once failed its
+    checksum.  Every chunk no larger than a page lies within one."""
+    f = open_results(ref / ("ref.h5" if which == "complete" else "cut.h5"))
+    try:
+        rewritten = 0
+        for name, ds, off, size in _chunks(f):
+            if (ds.maxshape[0] is None and ds.chunks[0] > 1) or name.startswith("status/"):
+                assert size <= PAGE, (name, size)
+                rewritten += 1
+            if size <= PAGE:
+                assert off // PAGE == (off + size - 1) // PAGE, (name, off, size)
+    finally:
+        f.close()
+    assert rewritten >= 4 + 8 + 1 + 2
+
+
+def test_status_digest_of_a_file_with_the_earlier_message_width(tmp_path, monkeypatch):
+    """Files written before the paged layout hold a 4096-byte status message; their status
+    digest still verifies (it is taken over the file's own width)."""
+    import gelkernels.io.results as results
+
+    monkeypatch.setattr(results, "_MSG", 4096)
+    out = tmp_path / "old.h5"
+    assert main(["run", str(SMALL), "--results", str(out), *BASE]) == 0
+    monkeypatch.undo()
+    with Results(out) as r:
+        assert r.f["status/message"].dtype.itemsize == 4096 != results._MSG
+        assert r.completed
+        r.verify()
 
 
 # ------------------------------------------------------------------ 4. flipped bits

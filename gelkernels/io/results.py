@@ -43,12 +43,23 @@ checkpoint slots and the status group carry SHA-256 digests (io/integrity.py), `
 checks all of it; readers open files through `integrity.open_results`, which never hangs on a
 damaged file.  A write that fails (a full disk) raises `ResultsWriteError` at once; the writer then
 writes nothing more, so the file keeps every finished step and stays marked not completed.
+Torn writes: Linux checks for a fatal signal between the pages of a write(), so a SIGKILL can
+cut the rewrite of a chunk at a page boundary, leaving its first part new and the rest old (its
+Fletcher32 check then fails and the file is refused).  The appended datasets rewrite their last,
+partly filled chunk in place at every step; with HDF5's default layout 16 of 29 such chunks
+straddled two pages (once in four full test runs a killed run's /steps was torn).  The file is
+therefore laid out in pages (`PAGE`, HDF5 paged aggregation): an object no larger than a page
+lies within one, and every chunk rewritten in place (`_rows`, the status message) fits a page,
+so each such rewrite is a single-page write that a signal cannot cut.  Larger chunks are written
+once (outputs) or belong to the spare checkpoint slot, which no reader trusts until its step
+is logged.
 With `atomic=True` the writer fills a temporary file next to the target and moves it into place
 (os.replace) once the first step of the run is written (or the run ends).
 """
 import json
 import os
 import platform
+import re
 import time
 from datetime import datetime, timezone
 
@@ -67,8 +78,22 @@ MATERIAL_SLOTS = {"modulus": PRM_MOD, "aux": PRM_AUX, "chi": PRM_CHI, "RT": PRM_
 
 FORMAT = "gelkernels-results"
 FORMAT_VERSION = 4
-_MSG = 4096
+#: file-space page [bytes]: the file is laid out in pages of this size (HDF5 paged aggregation),
+#: so that a chunk no larger than a page never straddles two (module docstring, "Torn writes")
+PAGE = 4096
+_FLETCHER = 4                     # bytes the Fletcher32 filter adds to a chunk
+_MSG = PAGE - _FLETCHER           # status message width: its chunk fills one page
 _CHECKED = dict(fletcher32=True)
+
+
+def _rows(row_bytes):
+    """Rows per chunk of a dataset appended row by row: a power of two <= 256 whose chunk (with
+    its checksum) fits one page, so the in-place rewrite of a partly filled chunk at every step is a
+    single-page write."""
+    rows = 256
+    while rows > 1 and rows * row_bytes + _FLETCHER > PAGE:
+        rows //= 2
+    return rows
 
 
 class ResultsWriteError(OSError):
@@ -93,6 +118,17 @@ def _os_reason(exc):
         if known in text:
             return known
     return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _write_failure(exc):
+    """The OSError behind a failed write, or None for an error that is not one: h5py raises
+    OSError when a dataset write fails but RuntimeError when a file flush does ("Unable to
+    synchronously flush file (file write failed: ... errno = 28, error message = 'No space left
+    on device' ...)"); a flush that fails this way is a write error like any other."""
+    if isinstance(exc, OSError):
+        return exc
+    found = re.search(r"errno = (\d+), error message = '([^']*)'", str(exc))
+    return OSError(int(found.group(1)), found.group(2)) if found else None
 
 
 def versions(model=None):
@@ -141,8 +177,10 @@ def _check_free(path, need):
                                     "KiB needed to start the results file)")
 
 
-def _status_digest(completed, message, n_steps):
-    return digest_arrays(np.array([completed], dtype="i1"), np.array([message], dtype=f"S{_MSG}"),
+def _status_digest(completed, message, n_steps, width):
+    """SHA-256 of the status group: flag, message (a fixed-length string of `width` bytes, the
+    file's own width: files written before the paged layout have 4096) and step count."""
+    return digest_arrays(np.array([completed], dtype="i1"), np.array([message], dtype=f"S{width}"),
                          np.array([n_steps], dtype="i8"))
 
 
@@ -213,7 +251,10 @@ class ResultsWriter:
         self.monitor = monitor
         try:
             self._create(scenario, model, linear_solver, threads, resume)
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:
+            exc = _write_failure(exc)
+            if exc is None:
+                raise
             self.broken = exc
             self._silence()
             self.close()
@@ -231,7 +272,7 @@ class ResultsWriter:
         _check_free(self.path, 32 * 1024 + 2 * 8 * (14 * n_cp + 4 * E * G + 2 * ndof))
         # no chunk cache: a chunk is written by the call that changes it, so a write error (a full
         # disk) raises there; with a cache it surfaced only when h5py freed the dataset (ignored)
-        f = self.f = h5py.File(self.path, "w", libver="latest", rdcc_nbytes=0)
+        f = self.f = h5py.File(self.path, "w", libver="latest", rdcc_nbytes=0, fs_strategy="page", fs_page_size=PAGE)
         info = model.info()
         f.attrs.update(format=FORMAT, format_version=FORMAT_VERSION, kind=scenario["kind"],
                        name=scenario["name"], scenario=json.dumps(scenario, sort_keys=True),
@@ -260,23 +301,23 @@ class ResultsWriter:
         mg.attrs.update(thickness=model.section.thickness, dry_thickness=model.section.dry_thickness,
                         lambda0=model.section.lambda0)
         og = _Group(f.create_group("outputs"), self.d)
-        og.create_dataset("time" if self.gel else "load_factor", (0,), maxshape=(None,), dtype="f8", chunks=(256,),
+        og.create_dataset("time" if self.gel else "load_factor", (0,), maxshape=(None,), dtype="f8", chunks=(_rows(8),),
                           **_CHECKED)
-        og.create_dataset("step", (0,), maxshape=(None,), dtype="i8", chunks=(256,), **_CHECKED)
+        og.create_dataset("step", (0,), maxshape=(None,), dtype="i8", chunks=(_rows(8),), **_CHECKED)
         og.create_dataset("x", (0, n_cp, 3), maxshape=(None, n_cp, 3), dtype="f8", chunks=(1, n_cp, 3), **_CHECKED)
         og.create_dataset("reactions", (0, ndof), maxshape=(None, ndof), dtype="f8", chunks=(1, ndof), **_CHECKED)
         if monitor is not None:
-            og.create_dataset("monitor", (0, 2), maxshape=(None, 2), dtype="f8", chunks=(256, 2), **_CHECKED)
+            og.create_dataset("monitor", (0, 2), maxshape=(None, 2), dtype="f8", chunks=(_rows(16), 2), **_CHECKED)
         sg = _Group(f.create_group("steps"), self.d)
         names = ["t", "dt", "dt_next", "influx", "wall_s"] if self.gel else ["load_factor", "wall_s"]
         for n in names:
-            sg.create_dataset(n, (0,), maxshape=(None,), dtype="f8", chunks=(256,), **_CHECKED)
+            sg.create_dataset(n, (0,), maxshape=(None,), dtype="f8", chunks=(_rows(8),), **_CHECKED)
         for n in (["newton_iterations", "failed_steps", "newton_offset"] if self.gel
                   else ["newton_iterations", "newton_offset"]):
-            sg.create_dataset(n, (0,), maxshape=(None,), dtype="i8", chunks=(256,), **_CHECKED)
+            sg.create_dataset(n, (0,), maxshape=(None,), dtype="i8", chunks=(_rows(8),), **_CHECKED)
         nf = len(model.field_masks())
         _Group(f.create_group("newton"), self.d).create_dataset("residual", (0, 1 + nf), maxshape=(None, 1 + nf), dtype="f8",
-                                                chunks=(256, 1 + nf), **_CHECKED)
+                                                chunks=(_rows(8 * (1 + nf)), 1 + nf), **_CHECKED)
         self.d["newton"].attrs["fields"] = json.dumps(["total"] + [n for n, _, _ in model.field_masks()])
         if self.gel:
             og.create_dataset("mu", (0, n_cp), maxshape=(None, n_cp), dtype="f8", chunks=(1, n_cp), **_CHECKED)
@@ -296,7 +337,7 @@ class ResultsWriter:
         st.create_dataset("completed", data=np.zeros(1, dtype="i1"), chunks=(1,), **_CHECKED)
         st.create_dataset("message", data=np.array([b""], dtype=f"S{_MSG}"), chunks=(1,), **_CHECKED)
         st.create_dataset("n_steps", data=np.zeros(1, dtype="i8"), chunks=(1,), **_CHECKED)
-        st.create_dataset("digest", data=np.array([_status_digest(0, b"", 0).encode()], dtype="S64"), chunks=(1,),
+        st.create_dataset("digest", data=np.array([_status_digest(0, b"", 0, _MSG).encode()], dtype="S64"), chunks=(1,),
                           **_CHECKED)
         if resume is not None:
             self._copy(resume)
@@ -332,7 +373,10 @@ class ResultsWriter:
             raise ResultsWriteError(self.target, self.broken, self.n_written, self.placed)
         try:
             write(*args)
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:
+            exc = _write_failure(exc)
+            if exc is None:
+                raise
             self.broken = exc
             self._silence()
             raise ResultsWriteError(self.target, exc, self.n_written, self.placed) from None
@@ -429,7 +473,7 @@ class ResultsWriter:
         d["status/n_steps"][0] = self.n_written
         d["status/message"][0] = msg
         d["status/completed"][0] = flag
-        d["status/digest"][0] = _status_digest(flag, msg, self.n_written).encode()
+        d["status/digest"][0] = _status_digest(flag, msg, self.n_written, d["status/message"].dtype.itemsize).encode()
         self.f.flush()
 
     def discard(self):
@@ -582,7 +626,8 @@ class Results:
             return
         flag, msg = int(self._read("status/completed", 0)), self._read("status/message", 0)
         n = int(self._read("status/n_steps", 0))
-        if self._read("status/digest", 0).decode() != _status_digest(flag, msg, n):
+        width = self.f["status/message"].dtype.itemsize
+        if self._read("status/digest", 0).decode() != _status_digest(flag, msg, n, width):
             raise ResultsIntegrityError(self.path, "status/completed", "does not match the status digest")
         if flag and n != self.n_steps:
             raise ResultsIntegrityError(self.path, "status/completed", f"says complete with {n} steps, the file "
