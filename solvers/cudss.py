@@ -320,6 +320,7 @@ class CuDSSSolver:
         self._maps = {}           # id(ReducedSystem) -> (ReducedSystem, ReductionMap)
         self._pattern = None      # (indptr, indices) of the analysed pattern, on xp
         self._rows = self._diag = None
+        self._scaling = None      # D^-1/2 of the factorisation in place (resolve), None without one
 
     # -- the reduced system on the device -------------------------------------------------
     def reduction_map(self, red):
@@ -409,10 +410,32 @@ class CuDSSSolver:
             self._pattern = (indptr, indices)
             self.stats["analyses"] += 1
             t0 = self._mark("analyse", t0)
+        self._scaling = None
         f.factor(scaled, indices, indptr, n)
+        self._scaling = d
         self.stats["factorisations"] += 1
         self.stats["solves"] += 1
         t0 = self._mark("factor", t0)
+        x = self._solve_factored(b)
+        self._mark("solve", t0)
+        return x
+
+    def resolve(self, b):
+        """Solve with the last factorisation for a new right-hand side b (Newton's chord step,
+        solvers/newton.py): the solve phase only.  LinearSolverError when there is none."""
+        if self._scaling is None:
+            raise LinearSolverError("cudss: no factorisation to reuse")
+        self._mark("pending", time.perf_counter())
+        self.last_times = {}
+        t0 = time.perf_counter()
+        self.stats["solves"] += 1
+        x = self._solve_factored(b)
+        self._mark("solve", t0)
+        return x
+
+    def _solve_factored(self, b):
+        """x from the factorisation in place (D^1/2 scaled), b on the host or the device."""
+        xp, f, d = self.xp, self._factoriser, self._scaling
         bd = xp.asarray(b, dtype=np.float64)
         if bd.ndim == 1:
             x = d * xp.asarray(f.solve(d * bd))
@@ -424,13 +447,12 @@ class CuDSSSolver:
             raise LinearSolverError("cudss: the tangent is singular (non-finite solution)")
         if xp is not np and self.host_result:
             x = xp.asnumpy(x)
-        self._mark("solve", t0)
         return x
 
     def free(self):
         """Release the device factorisation (also done when the solver is collected)."""
         self._factoriser.free()
-        self._pattern = None
+        self._pattern = self._scaling = None
 
     def __del__(self):
         try:

@@ -35,6 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 from gelkernels.backends import cpu_cores
 
@@ -77,6 +78,7 @@ class DirectSolver:
         self._pool = None
         self._lus = None          # per block of the last factorisation: its PivotInfo, made on call
         self._last_pivots = None
+        self._last = None         # (scaling, permutation, bounds, per-block solves) of it: resolve()
         self._orders = {}         # per block (lo, hi): the plan of its last pattern (_factor_solve)
 
     def matrix(self, reduced, full_data):
@@ -91,7 +93,7 @@ class DirectSolver:
         d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))   # zero blocks (multipliers) unscaled
         self.stats["solves"] += 1
         perm, bounds = self._blocks(K)
-        self._lus = self._last_pivots = None           # the last factors go before the next ones come
+        self._lus = self._last_pivots = self._last = None   # the last factors go before the next ones come
         dc = d if np.ndim(b) == 1 else d[:, None]           # one or several right-hand sides
         rhs = dc * b
         if perm is not None:
@@ -115,12 +117,20 @@ class DirectSolver:
             parts = list(self._pool.map(block, zip(bounds[:-1], bounds[1:])))
         y = np.concatenate([p[0] for p in parts])
         self._lus = [p[1] for p in parts]
-        x = dc * y
-        if perm is not None:
-            x[perm] = x.copy()
-        if not np.all(np.isfinite(x)):
-            raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
-        return x
+        self._last = (d, perm, bounds, [p[2] for p in parts])
+        return _unscaled(dc * y, perm)
+
+    def resolve(self, b):
+        """Solve with the factors of the last solve() for a new right-hand side b (one, or
+        several as columns): the chord step of Newton's method (solvers/newton.py), two
+        triangular solves instead of a factorisation.  LinearSolverError when there are none."""
+        if self._last is None:
+            raise LinearSolverError("direct solver: no factorisation to reuse")
+        d, perm, bounds, solves = self._last
+        dc = d if np.ndim(b) == 1 else d[:, None]
+        rhs = dc * (b if perm is None else b[perm])
+        y = np.concatenate([solve(rhs[lo:hi]) for solve, lo, hi in zip(solves, bounds[:-1], bounds[1:])])
+        return _unscaled(dc * y, perm)
 
     @property
     def last_pivots(self):
@@ -151,6 +161,16 @@ class DirectSolver:
         self.stats["blocks"] = len(bounds) - 1
         self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds)
         return perm, bounds
+
+
+def _unscaled(x, perm):
+    """The solution in the caller's order from the scaled, permuted one; LinearSolverError
+    when it is not finite (a singular tangent)."""
+    if perm is not None:
+        x[perm] = x.copy()
+    if not np.all(np.isfinite(x)):
+        raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
+    return x
 
 
 def _scaled_rows(K, d, lo, hi):
@@ -218,8 +238,9 @@ def _combine_pivots(infos):
 
 
 def _factor_solve(A, rhs, where, pivot_threshold, orders, key, banded):
-    """The factorisation of one scaled block, its solve and a callable making its PivotInfo
-    (`_pivots`, `_band_pivots`): SuperLU (MMD on A^T + A, symmetric mode, diagonal pivot threshold 0.1, or 0 for
+    """The factorisation of one scaled block: its solve, a callable making its PivotInfo
+    (`_pivots`, `_band_pivots`) and one solving with its factors for another right-hand side
+    (DirectSolver.resolve): SuperLU (MMD on A^T + A, symmetric mode, diagonal pivot threshold 0.1, or 0 for
     the inertia of every factorisation), or, where `banded` allows it and it costs fewer
     operations by the measure of `_plan`, LAPACK's banded LU in a reverse Cuthill-McKee order.
 
@@ -299,9 +320,8 @@ class _SuperLUPlan:
                            permc_spec="NATURAL", **self.options)
         except RuntimeError as exc:
             raise _superlu_error(where, exc) from exc
-        x = np.empty_like(rhs)
-        x[q] = lu.solve(rhs[q], trans="T")
-        return x, partial(_pivots, lu)
+        solve = partial(_superlu_solve, lu, q)
+        return solve(rhs), partial(_pivots, lu), solve
 
 
 class _BandPlan:
@@ -332,7 +352,6 @@ class _BandPlan:
         return cls(A, p, kl, ku, (kl + ku + rows - cols) + cols * (2 * kl + ku + 1))
 
     def factor_solve(self, A, rhs, where):
-        from scipy.linalg import lapack
         global _BLAS
         if _BLAS is None:
             from threadpoolctl import ThreadpoolController
@@ -347,10 +366,25 @@ class _BandPlan:
             if info > 0:
                 raise LinearSolverError(f"direct solver: the tangent{where} is singular (banded LU: "
                                         f"zero pivot {info} of {A.shape[0]})")
-            y, info = lapack.dgbtrs(lub, self.kl, self.ku, rhs[p], piv)
-        x = np.empty_like(rhs)
-        x[p] = y
-        return x, partial(_band_pivots, lub[self.kl + self.ku].copy(), piv.copy())
+        solve = partial(_band_solve, lub, self.kl, self.ku, piv, p)
+        return solve(rhs), partial(_band_pivots, lub[self.kl + self.ku].copy(), piv.copy()), solve
+
+
+def _superlu_solve(lu, q, rhs):
+    """A x = rhs from SuperLU's factors of Q A^T Q^T (`_SuperLUPlan`)."""
+    x = np.empty_like(rhs)
+    x[q] = lu.solve(rhs[q], trans="T")
+    return x
+
+
+def _band_solve(lub, kl, ku, piv, p, rhs):
+    """A x = rhs from LAPACK's banded LU of P A P^T (`_BandPlan`), on one BLAS thread; the
+    factors are the plan's band storage, valid until its next factorisation."""
+    with _BLAS.limit(limits=1, user_api="blas"):
+        y, _ = lapack.dgbtrs(lub, kl, ku, rhs[p], piv)
+    x = np.empty_like(rhs)
+    x[p] = y
+    return x
 
 
 def _symmetric_permutation(At, perm_c):

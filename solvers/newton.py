@@ -34,6 +34,7 @@ class NewtonOptions:
     max_iter: int = 30
     line_search: bool = False
     max_backtracks: int = 6
+    chord: bool = True      # reuse the last factorisation where a chord step is predicted to converge
 
     def __post_init__(self):
         for name in ("rtol", "utol"):
@@ -57,11 +58,17 @@ class NewtonLog:
     converged: bool = False
     message: str = ""
     tangent_reassemblies: int = 0   # tangents assembled after an expected convergence did not come
+    chord_updates: list = field(default_factory=list)   # iterations whose update reused the last factorisation
     residual: np.ndarray = None     # the full residual at the returned state (reactions, influx)
 
     @property
     def iterations(self):
         return len(self.increments)
+
+    @property
+    def chord_steps(self):
+        """How many updates were chord steps (_chord_pays)."""
+        return len(self.chord_updates)
 
 
 class NewtonFailure(RuntimeError):
@@ -93,21 +100,38 @@ def _converged(r, r_prev, du, moved, zabs, fields, scales, opt):
     return True
 
 
+def _predicted(r, r_prev, power, fields, scales, opt):
+    """Whether ||r|| rho^power passes the rtol test with a margin of 10, field by field, where
+    rho = ||r|| / ||r_prev|| <= 0.1 is the last iteration's reduction (a field already 10 times
+    inside its tolerance counts as passing)."""
+    for (_, m, floor), scale in zip(fields, scales):
+        rf, rp = np.linalg.norm(r[m]), np.linalg.norm(r_prev[m])
+        limit = 0.1 * max(opt.rtol * scale, opt.atol, floor)
+        if rf <= limit:
+            continue                      # a field well inside its tolerance already
+        if rp == 0.0 or rf > 0.1 * rp or rf * (rf / rp) ** power > limit:
+            return False
+    return True
+
+
 def _expect_convergence(r, r_prev, it, fields, scales, opt):
-    """Whether the residual after the update now taken is expected to pass the rtol test:
+    """Whether the residual after the Newton update now taken is expected to pass the rtol test:
     quadratic convergence from the last reduction predicts ||r_next|| ~ ||r|| rho^2 with
     rho = ||r|| / ||r_prev|| per field.  The residual is then assembled without its tangent
     (the tangent at a converged state is never used); a wrong guess costs one more assembly
     with the tangent, never a different iterate."""
-    if it == 0:
-        return False
-    for (_, m, floor), scale in zip(fields, scales):
-        rf, rp = np.linalg.norm(r[m]), np.linalg.norm(r_prev[m])
-        if rp == 0.0 or rf > 0.1 * rp:
-            return False
-        if rf * (rf / rp) ** 2 > 0.1 * max(opt.rtol * scale, opt.atol, floor):
-            return False
-    return True
+    return it > 0 and _predicted(r, r_prev, 2, fields, scales, opt)
+
+
+def _chord_pays(r, r_prev, it, fields, scales, opt):
+    """Whether, after the Newton update now taken, one chord step (the next update solved with
+    this iteration's factorisation, DirectSolver.resolve) is predicted to converge: the Newton
+    update leaves ||r_next|| ~ ||r|| rho^2, and a chord step with the tangent one iterate
+    behind contracts by about that update's reduction, rho^2 again, so ||r_next_next|| ~
+    ||r|| rho^4.  Then the next residual is assembled without its tangent and the chord step
+    saves a tangent and its factorisation; where the chord step's residual does not pass, the
+    tangent is assembled there (one iteration more than Newton at most, the tolerance the same)."""
+    return it > 0 and _predicted(r, r_prev, 4, fields, scales, opt)
 
 
 def line_search(model, x, dfull, du, r, t, opt):
@@ -175,6 +199,8 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
     moved = np.zeros(red.n)
     du = None
     r_prev = r
+    reuse = opt.chord and callable(getattr(linear, "resolve", None))
+    was_chord = False
     for it in range(opt.max_iter + 1):
         if not math.isfinite(rnorm):
             log.message = f"non-finite residual at iteration {it}"
@@ -187,14 +213,22 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
             return x, log
         if it == opt.max_iter:
             break
-        if K is None:   # convergence was expected here and not reached: the tangent after all
+        # no tangent here (convergence or a chord step was expected): a chord step where the
+        # last Newton update's reduction predicts that it converges (_chord_pays), else the
+        # tangent after all
+        chord = K is None and reuse and not was_chord and _predicted(r, r_prev, 1, fields, scales, opt)
+        if K is None and not chord:
             R, K = model.residual(x, t, True)
             r = red.vector(R)
             log.tangent_reassemblies += 1
         try:
-            Kr = linear.matrix(red, K) if getattr(linear, "accepts_full_data", False) else red.matrix(K)
-            du = linear.solve(Kr, -r, near_nullspace=model.near_nullspace(x)
-                              if linear.needs_near_nullspace else None)
+            if chord:
+                du = linear.resolve(-r)
+                log.chord_updates.append(it)
+            else:
+                Kr = linear.matrix(red, K) if getattr(linear, "accepts_full_data", False) else red.matrix(K)
+                du = linear.solve(Kr, -r, near_nullspace=model.near_nullspace(x)
+                                  if linear.needs_near_nullspace else None)
         except LinearSolverError as exc:
             log.message = str(exc)
             raise NewtonFailure(log.message, log) from exc
@@ -203,7 +237,13 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
         x += alpha * dfull
         du = alpha * du
         moved += du
-        R, K = model.residual(x, t, not _expect_convergence(r, r_prev, it, fields, scales, opt))
+        # the next residual without its tangent where it is expected to converge, or where a
+        # chord step from it is (a chord step is taken only where its residual is expected to
+        # pass, and is followed by a Newton update)
+        was_chord = chord
+        tangent = not (chord or _expect_convergence(r, r_prev, it, fields, scales, opt)
+                       or (reuse and alpha == 1.0 and _chord_pays(r, r_prev, it, fields, scales, opt)))
+        R, K = model.residual(x, t, tangent)
         r_prev, r = r, red.vector(R)
         rnorm = np.linalg.norm(r)
         du_inf = float(np.abs(du).max()) if du.size else 0.0
@@ -212,7 +252,8 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
         log.increments.append(du_inf)
         log.steps.append(alpha)
         if log_fn:
-            log_fn(f"  newton {it + 1:2d}: |r| = {rnorm:.3e}  |du|inf = {du_inf:.3e}  alpha = {alpha:g}")
+            log_fn(f"  newton {it + 1:2d}: |r| = {rnorm:.3e}  |du|inf = {du_inf:.3e}  alpha = {alpha:g}"
+                   + ("  (chord step)" if was_chord else ""))
     log.message = (f"no convergence in {opt.max_iter} iterations (|r| = {rnorm:.3e}; per field "
                    + ", ".join(f"{n}: {np.linalg.norm(r[m]):.3e} of scale {s:.3e}"
                                for (n, m, _), s in zip(fields, scales)) + ")")

@@ -117,6 +117,15 @@ def test_block_diagonal_batch_equals_members_solved_one_by_one():
     assert lin.stats == {"solves": 2, "analyses": 1, "factorisations": 2}
     assert np.abs(x2[:, 0] - 0.5 * x).max() <= 1e-12 * np.abs(x).max()
     assert np.array_equal(x2[:, 1], -x2[:, 0])
+    # resolve (Newton's chord step): the last factorisation (of 2 K) for a new right-hand side
+    c = rng.standard_normal(n)
+    xr = lin.resolve(c)
+    assert lin.stats == {"solves": 3, "analyses": 1, "factorisations": 2}
+    ref = DirectSolver(threads=1).solve(sp.csr_matrix((2.0 * data, indices, indptr), shape=(n, n)), c)
+    assert np.abs(xr - ref).max() <= 1e-12 * np.abs(ref).max()
+    lin.free()
+    with pytest.raises(cudss.LinearSolverError, match="no factorisation to reuse"):
+        lin.resolve(c)
 
 
 def test_newton_through_the_cudss_path_equals_direct(backend):

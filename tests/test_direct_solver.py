@@ -181,3 +181,38 @@ def test_singular_banded_tangent_is_reported():
     K2[5, :] = K2[6, :]
     with pytest.raises(LinearSolverError, match=r"singular \(banded LU: zero pivot"):
         s.solve(sp.csr_matrix(K2), np.ones(K.shape[0]))
+
+
+@pytest.mark.parametrize("case", ["banded", "superlu", "blocks-permuted"])
+def test_resolve_reuses_the_last_factorisation(case):
+    """resolve(b) (Newton's chord step) solves with the last solve's factors: the banded LU,
+    SuperLU and independent blocks in a permuted order give spsolve's solution of the last
+    matrix for a new right-hand side (one or several), not the solution of the matrix now;
+    without a factorisation it says so."""
+    from solvers.linear import _BandPlan, _SuperLUPlan
+
+    rng = np.random.default_rng(7)
+    if case == "banded":
+        K, threads = _strip(20, 5), 1
+    elif case == "superlu":
+        A = sp.random(300, 300, density=0.01, random_state=rng)
+        K, threads = sp.csr_matrix(A + A.T + sp.eye(300) * 10.0), 1
+    else:
+        K = sp.block_diag(_blocks([12, 15, 18])).tocsr()
+        p = rng.permutation(K.shape[0])
+        K, threads = K[p][:, p].tocsr(), 2
+    n = K.shape[0]
+    s = DirectSolver(threads=threads)
+    with pytest.raises(LinearSolverError, match="no factorisation to reuse"):
+        s.resolve(np.ones(n))
+    s.solve(K, rng.standard_normal(n))
+    plan = {"banded": _BandPlan, "superlu": _SuperLUPlan}.get(case)
+    if plan is not None:
+        assert isinstance(s._orders[(0, n)], plan)
+    else:
+        assert s.stats["blocks"] == 3
+    b = rng.standard_normal((n, 2))
+    ref = spla.spsolve(sp.csc_matrix(K), b)
+    for rhs, want in ((b[:, 0], ref[:, 0]), (b, ref)):
+        x = s.resolve(rhs)
+        assert np.abs(x - want).max() <= 1e-12 * np.abs(want).max()

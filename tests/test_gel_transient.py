@@ -39,9 +39,10 @@ def test_free_swelling_equilibrium_and_conservation(backend):
     # floor, the model's, where that is larger: an extrapolated start can begin a field near its
     # floor, solvers/transient.py); fields count at the new iterate while above 100 floors.  Per
     # field the test would not hold: one field's residual can follow the square of the other's
-    # error (the coupling), converging quadratically in the total only.
+    # error (the coupling), converging quadratically in the total only.  A chord step (the
+    # last factorisation reused, solvers/newton.py) converges linearly: it must contract 10x.
     floors = np.array([floor for _, _, floor in m.field_masks()])
-    pairs = 0
+    pairs = chords = 0
     for log in res.newton_logs:
         raw = np.array(log.field_residuals)                        # (iterations + 1, fields)
         rel = raw / np.maximum(raw[0], 1e4 * floors)
@@ -49,9 +50,14 @@ def test_free_swelling_equilibrium_and_conservation(backend):
             a, above = rel[k].max(), raw[k + 1] > 100.0 * floors
             if a < 1e-2 and above.any():
                 b = rel[k + 1][above].max()
-                assert b <= 10.0 * a * a, f"{a:.2e} -> {b:.2e}"
-                pairs += 1
+                if k in log.chord_updates:
+                    assert b <= 0.1 * a, f"chord step {a:.2e} -> {b:.2e}"
+                    chords += 1
+                else:
+                    assert b <= 10.0 * a * a, f"{a:.2e} -> {b:.2e}"
+                    pairs += 1
     assert pairs > 5
+    print(f"{pairs} Newton and {chords} chord updates in the asymptotic range")
 
 
 def test_layer_held_in_plane_swells_through_thickness(backend):
@@ -127,3 +133,50 @@ def test_amg_krylov_agrees_with_the_direct_solver(backend):
         assert np.abs(za[:, :3] - zb[:, :3]).max() <= 1e-8 * np.abs(za[:, :3]).max()
         assert np.abs(za[:, 3] - zb[:, 3]).max() <= 1e-8 * np.abs(za[:, 3]).max()
     assert 0 < max(amg.stats["krylov_iterations"]) <= 60
+
+
+def test_chord_steps_save_tangents_not_accuracy(backend, tmp_path):
+    """Newton's chord steps (solvers/newton.py: an update solved with the last factorisation
+    where one is predicted to converge) in the first hour of seed 9.1 on a 4 x 8 sheet, against
+    the same run with NewtonOptions(chord=False): the same steps, at most one Newton iteration
+    more in any step, every chord step contracting the residual tenfold, fewer tangents
+    assembled and factorised, and the states equal to the Newton tolerance's level (rtol 1e-9
+    of the residual)."""
+    import dataclasses
+
+    from gelkernels.scenario import build_model, load_scenario, transient_arguments
+    from solvers.transient import TransientOptions
+
+    from .scenario_util import EXAMPLES, load_dict, write
+
+    d = load_dict(EXAMPLES / "seed_9_1.toml")
+    d["mesh"]["elements"] = [4, 8]
+    d["time"].update(t_end=3600.0, output_times=[1800.0, 3600.0])
+    scn = load_scenario(str(write(d, tmp_path / "seed_short.toml")))
+    out = {}
+    for chord in (False, True):
+        m = build_model(scn, backend=backend)
+        calls = {True: 0, False: 0}
+        residual = m.residual
+
+        def counted(z, t, tangent=True, _residual=residual, _calls=calls):
+            _calls[bool(tangent)] += 1
+            return _residual(z, t, tangent)
+
+        m.residual = counted
+        kw = transient_arguments(scn)
+        kw["newton"] = dataclasses.replace(TransientOptions().newton, chord=chord)
+        out[chord] = solve_transient(m, **kw), calls
+    (a, ta), (b, tb) = out[False], out[True]
+    assert a.completed and b.completed
+    assert [s[:2] for s in a.step_log] == [s[:2] for s in b.step_log]
+    assert all(ib <= ia + 1 for (_, _, ia), (_, _, ib) in zip(a.step_log, b.step_log))
+    chords = sum(log.chord_steps for log in b.newton_logs)
+    assert sum(log.chord_steps for log in a.newton_logs) == 0 and chords >= 5
+    for log in b.newton_logs:
+        for k in log.chord_updates:
+            assert log.residuals[k + 1] < 0.1 * log.residuals[k]
+    assert tb[True] <= ta[True] - chords // 2, (ta, tb)
+    for za, zb in zip(a.states, b.states):
+        assert np.abs(za - zb).max() <= 1e-7 * np.abs(za).max()
+    print(f"{backend}: {chords} chord steps; tangents {ta[True]} -> {tb[True]}, residuals {ta[False]} -> {tb[False]}")
