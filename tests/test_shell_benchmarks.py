@@ -86,11 +86,15 @@ def test_newton_converges_quadratically(backend):
     m.fix("u1", "x", value=1.0)
     log = solve_static(m, [1.0]).logs[-1]
     r = np.array(log.residuals) / log.residuals[0]
-    # pairs of iterations in the asymptotic range, above the round-off floor
-    pairs = [(r[k], r[k + 1]) for k in range(len(r) - 1) if r[k] < 1e-2 and r[k + 1] > 1e-14]
-    assert pairs, f"no asymptotic iterations in {r}"
-    for a, b in pairs:
-        assert b <= 10.0 * a * a, f"not quadratic: {a:.2e} -> {b:.2e}"
+    # pairs of iterations in the asymptotic range, above the round-off floor; a chord step (the
+    # last factorisation reused, solvers/newton.py) converges linearly and must contract 10x
+    pairs = [(k, r[k], r[k + 1]) for k in range(len(r) - 1) if r[k] < 1e-2 and r[k + 1] > 1e-14]
+    assert any(k not in log.chord_updates for k, _, _ in pairs), f"no asymptotic Newton iterations in {r}"
+    for k, a, b in pairs:
+        if k in log.chord_updates:
+            assert b <= 0.1 * a, f"chord step: {a:.2e} -> {b:.2e}"
+        else:
+            assert b <= 10.0 * a * a, f"not quadratic: {a:.2e} -> {b:.2e}"
 
 
 def test_balloon_inflation(backend):
