@@ -294,6 +294,7 @@ class CuDSSSolver:
     needs_near_nullspace = False
     supports_multiple_rhs = True
     accepts_full_data = True          # newton_solve hands the full values to matrix()
+    reuses_factorisation = True       # resolve(b): the factorisation on the device, solve phase only
     last_pivots = None
 
     def __init__(self, factoriser="cudss", device_id=0, reordering=None, hybrid_memory=False,
@@ -419,6 +420,9 @@ class CuDSSSolver:
         x = self._solve_factored(b)
         self._mark("solve", t0)
         return x
+
+    def set_orderings(self, orders):
+        """cuDSS reorders the pattern itself (its analysis): the orders are ignored."""
 
     def resolve(self, b):
         """Solve with the last factorisation for a new right-hand side b (Newton's chord step,

@@ -64,6 +64,7 @@ class DirectSolver:
     needs_near_nullspace = False
     supports_multiple_rhs = True      # b may hold several right-hand sides as columns
     accepts_full_data = False         # solve() takes the reduced matrix (ReducedSystem.matrix)
+    reuses_factorisation = True       # resolve(b): the last factors for a new right-hand side
 
     def __init__(self, threads=None, inertia=False):
         if threads is not None and (int(threads) != threads or threads < 1):
@@ -80,10 +81,23 @@ class DirectSolver:
         self._last_pivots = None
         self._last = None         # (scaling, permutation, bounds, per-block solves) of it: resolve()
         self._orders = {}         # per block (lo, hi): the plan of its last pattern (_factor_solve)
+        self._candidates = ()     # orders of the unknowns the banded LU may take (set_orderings)
 
     def matrix(self, reduced, full_data):
         """The reduced tangent on the host (the FreeDofMap's scatter)."""
         return reduced.matrix(full_data)
+
+    def set_orderings(self, orders):
+        """Orders of the unknowns (permutations, e.g. a model's sweep along its mesh,
+        gelkernels/model/shell.py band_orderings) that the banded LU of a single block weighs
+        beside reverse Cuthill-McKee (`_BandPlan.of`); newton_solve passes its model's.  New
+        orders drop the plans made without them."""
+        orders = tuple(np.asarray(o, dtype=np.int64) for o in orders)
+        same = len(orders) == len(self._candidates) and all(
+            a.shape == b.shape and np.array_equal(a, b) for a, b in zip(orders, self._candidates))
+        if not same:
+            self._candidates = orders
+            self._orders = {}
 
     def solve(self, K, b, near_nullspace=None):
         K = sp.csr_matrix(K)
@@ -103,7 +117,7 @@ class DirectSolver:
             lo, hi = lo_hi
             where = "" if len(bounds) == 2 else f" (independent block of rows {lo}:{hi})"
             return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where, self.pivot_threshold,
-                                 self._orders, (lo, hi), banded)
+                                 self._orders, (lo, hi), banded, self._candidates)
 
         # the banded LU holds the GIL (scipy's LAPACK wrappers): a system of independent blocks
         # keeps SuperLU, whose blocks run in parallel threads; the inertia mode pivots on the diagonal
@@ -237,7 +251,7 @@ def _combine_pivots(infos):
     return PivotInfo(sign, neg)
 
 
-def _factor_solve(A, rhs, where, pivot_threshold, orders, key, banded):
+def _factor_solve(A, rhs, where, pivot_threshold, orders, key, banded, candidates=()):
     """The factorisation of one scaled block: its solve, a callable making its PivotInfo
     (`_pivots`, `_band_pivots`) and one solving with its factors for another right-hand side
     (DirectSolver.resolve): SuperLU (MMD on A^T + A, symmetric mode, diagonal pivot threshold 0.1, or 0 for
@@ -250,7 +264,7 @@ def _factor_solve(A, rhs, where, pivot_threshold, orders, key, banded):
     uninterrupted one)."""
     kept = orders.get(key)
     if kept is None or not (np.array_equal(kept.indptr, A.indptr) and np.array_equal(kept.indices, A.indices)):
-        kept = orders[key] = _plan(A, pivot_threshold, banded, where)
+        kept = orders[key] = _plan(A, pivot_threshold, banded, where, candidates)
     return kept.factor_solve(A, rhs, where)
 
 
@@ -272,13 +286,14 @@ BAND_STORAGE = 4.0    # and when its storage is at most this many times SuperLU'
 _BLAS = None          # threadpoolctl's controller, made at the first banded factorisation
 
 
-def _plan(A, pivot_threshold, banded, where):
+def _plan(A, pivot_threshold, banded, where, candidates=()):
     """How one pattern of a scaled block is factorised. The MMD column order of SuperLU's
     factorisation of A^T (A's CSR arrays are A^T's CSC arrays) gives SuperLU's plan: Q A^T Q^T
     in natural order, the same ordering and fill as MMD inside SuperLU without MMD's work on every
     factorisation (a quarter of one of seed 9.1's, docs/performance.md, "CPU threads"); that
     factorisation's factors are discarded.  Where `banded` (not for the inertia of every
-    factorisation: the band LU pivots by rows) and a band of A in reverse Cuthill-McKee order,
+    factorisation: the band LU pivots by rows) and a band of A in the cheapest of reverse
+    Cuthill-McKee order and the `candidates` of A's size (`_BandPlan.of`),
     P A P^T with lower and upper bandwidths kl, ku, costs 2 n kl (kl + ku) operations at most
     BAND_ADVANTAGE times SuperLU's (sum over the pivots of 2 |L column| |U row|) and takes at
     most BAND_STORAGE times SuperLU's factor entries of memory, the plan is LAPACK's dgbtrf/dgbtrs
@@ -289,7 +304,7 @@ def _plan(A, pivot_threshold, banded, where):
     except RuntimeError as exc:
         raise _superlu_error(where, exc) from exc
     if banded and A.shape[0] > 1:
-        band = _BandPlan.of(A)
+        band = _BandPlan.of(A, candidates)
         if (band.operations <= BAND_ADVANTAGE * _superlu_operations(lu)
                 and band.storage <= BAND_STORAGE * (lu.L.nnz + lu.U.nnz)):
             return band
@@ -340,15 +355,22 @@ class _BandPlan:
         self.operations = 2.0 * A.shape[0] * kl * (kl + ku)
 
     @classmethod
-    def of(cls, A):
+    def of(cls, A, candidates=()):
+        """The plan of A in the order of fewest operations among reverse Cuthill-McKee's and the
+        `candidates` (permutations of A's unknowns; others are ignored), the first on ties."""
         n = A.shape[0]
         G = sp.csr_matrix((np.ones(A.nnz), A.indices, A.indptr), shape=A.shape)
-        p = csgraph.reverse_cuthill_mckee((G + G.T).tocsr(), symmetric_mode=True).astype(np.int64)
-        pinv = np.empty(n, dtype=np.int64)
-        pinv[p] = np.arange(n)
-        rows = pinv[np.repeat(np.arange(n), np.diff(A.indptr))]
-        cols = pinv[A.indices]
-        kl, ku = int(max(0, np.max(rows - cols))), int(max(0, np.max(cols - rows)))
+        rcm = csgraph.reverse_cuthill_mckee((G + G.T).tocsr(), symmetric_mode=True).astype(np.int64)
+        best = None
+        for p in (rcm,) + tuple(c for c in candidates if c.shape == (n,)):
+            pinv = np.empty(n, dtype=np.int64)
+            pinv[p] = np.arange(n)
+            rows = pinv[np.repeat(np.arange(n), np.diff(A.indptr))]
+            cols = pinv[A.indices]
+            kl, ku = int(max(0, np.max(rows - cols))), int(max(0, np.max(cols - rows)))
+            if best is None or kl * (kl + ku) < best[1] * (best[1] + best[2]):
+                best = (p, kl, ku, rows, cols)
+        p, kl, ku, rows, cols = best
         return cls(A, p, kl, ku, (kl + ku + rows - cols) + cols * (2 * kl + ku + 1))
 
     def factor_solve(self, A, rhs, where):
@@ -411,7 +433,15 @@ class AMGKrylovSolver:
     needs_near_nullspace = True       # the model's near_nullspace(x) seeds the aggregation
     supports_multiple_rhs = False
     accepts_full_data = False
+    reuses_factorisation = False      # no factors to reuse: Newton takes no chord steps
     last_pivots = None                # no factorisation: no determinant or inertia
+
+    def resolve(self, b):
+        """There are no factors to reuse (reuses_factorisation is False)."""
+        raise LinearSolverError("amg: an iterative solver keeps no factorisation to reuse")
+
+    def set_orderings(self, orders):
+        """Orders do not matter to AMG's aggregation: ignored."""
 
     def matrix(self, reduced, full_data):
         """The reduced tangent on the host (the FreeDofMap's scatter)."""

@@ -187,6 +187,7 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
     field_masks, near_nullspace; `linear` a LinearSolver."""
     opt = options or NewtonOptions()
     red = model.reduced
+    linear.set_orderings(model.band_orderings())     # the mesh's sweep, for a banded LU
     fields = model.field_masks()
     log = NewtonLog()
     fext = red.vector(model.external_force(t))
@@ -199,7 +200,7 @@ def newton_solve(model, x, t, linear, options=None, log_fn=None):
     moved = np.zeros(red.n)
     du = None
     r_prev = r
-    reuse = opt.chord and callable(getattr(linear, "resolve", None))
+    reuse = opt.chord and getattr(linear, "reuses_factorisation", False)
     was_chord = False
     for it in range(opt.max_iter + 1):
         if not math.isfinite(rnorm):

@@ -74,6 +74,10 @@ class SolverModel(Protocol):
     def near_nullspace(self, x):
         """Near-nullspace of the reduced tangent at state x (reduced.n, k), for AMG."""
 
+    def band_orderings(self):
+        """Orders of the reduced unknowns (a tuple of permutations, possibly empty) that a
+        banded factorisation may weigh (LinearSolver.set_orderings): the sweep along the mesh."""
+
     def info(self):
         """Backend, device, sizes (dict) for results and logs."""
 
@@ -114,6 +118,9 @@ class LinearSolver(Protocol):
     # passes linear.matrix(model.reduced, K_full) to solve() instead of reduced.matrix(K_full)
     # (read with getattr, default False, so that a solver without it keeps working)
     accepts_full_data: bool
+    # reuses_factorisation: resolve(b) solves with the last solve's factors (Newton's chord
+    # steps, solvers/newton.py); False for an iterative solver (read with getattr, default False)
+    reuses_factorisation: bool
 
 
     def matrix(self, reduced, full_data):
@@ -122,3 +129,10 @@ class LinearSolver(Protocol):
 
     def solve(self, K, b, near_nullspace=None):
         """x with K x = b."""
+
+    def resolve(self, b):
+        """x with K x = b for the K of the last solve, from its factors (reuses_factorisation)."""
+
+    def set_orderings(self, orders):
+        """Orders of the unknowns the solver may weigh for its factorisations (the model's
+        band_orderings; a solver with its own reordering ignores them)."""

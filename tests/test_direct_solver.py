@@ -216,3 +216,42 @@ def test_resolve_reuses_the_last_factorisation(case):
     for rhs, want in ((b[:, 0], ref[:, 0]), (b, ref)):
         x = s.resolve(rhs)
         assert np.abs(x - want).max() <= 1e-12 * np.abs(want).max()
+
+
+def test_mesh_sweep_narrows_the_band(backend):
+    """A seed 9.1-like sheet (10 x 20 mm, 5 x 10 quadratic elements, pinned at u0, solvent at
+    u1): the model's sweep along its long side (ShellModel.band_orderings) gives the banded LU
+    a narrower band than reverse Cuthill-McKee, the plan takes it once the solver has it
+    (set_orderings; new orders drop the old plan), and both solve the system to round-off."""
+    from gelkernels.model.gel import GelModel
+    from gelkernels.model.materials import Gel
+    from gelkernels.nurbs.geometry import rectangle
+    from solvers.linear import _BandPlan
+
+    m = GelModel(rectangle(10.0, 20.0, nx=5, ny=10), Gel(0.1, 0.1, diffusivity=5e-3), 1.0, backend=backend)
+    m.fix("u0", "xyz")
+    m.solvent_contact("u1")
+    z, phi = m.initial_state()
+    m.begin_step(5.0, phi)
+    R, K = m.residual(m.apply_prescribed(z.copy(), 5.0), 5.0, True)
+    red = m.reduced
+    Kr, b = red.matrix(K), -red.vector(R)
+    (sweep,) = m.band_orderings()
+    assert np.array_equal(np.sort(sweep), np.arange(red.n)) and m.band_orderings()[0] is sweep
+    s = DirectSolver(threads=1)
+    x0 = s.solve(Kr, b)
+    rcm = s._orders[(0, red.n)]
+    s.set_orderings([sweep])
+    assert s._orders == {}
+    x1 = s.solve(Kr, b)
+    plan = s._orders[(0, red.n)]
+    assert isinstance(rcm, _BandPlan) and isinstance(plan, _BandPlan)
+    assert plan.kl < 0.8 * rcm.kl and np.array_equal(plan.p, sweep)
+    # the coupled tangent mixes scales (forces, solvent rows): its unscaled spsolve is no
+    # reference; both plans' solutions must leave a residual at round-off of the scaled system
+    d = 1.0 / np.sqrt(np.abs(Kr.diagonal()))
+    for x in (x0, x1):
+        assert np.abs(d * (Kr @ x - b)).max() <= 1e-12 * np.abs(d * b).max()
+    s.set_orderings([sweep.copy()])              # the same orders: the plan is kept
+    assert s._orders[(0, red.n)] is plan
+    print(f"{backend}: band {rcm.kl} (reverse Cuthill-McKee) -> {plan.kl} (sweep)")

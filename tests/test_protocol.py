@@ -78,6 +78,8 @@ def test_every_model_implements_the_protocol(backend, name):
     assert m.path_mask().shape == (red.n,) and m.path_mask().dtype == bool
     N = m.near_nullspace(x)
     assert N.shape[0] == red.n and N.shape[1] >= 6
+    for order in m.band_orderings():
+        assert np.array_equal(np.sort(order), np.arange(red.n))
     assert isinstance(m.info(), dict)
     if transient:
         assert m.history().shape == lay.history_shape
@@ -110,7 +112,7 @@ def test_linear_solvers_declare_their_capabilities():
             s = CuDSSSolver(factoriser="scipy")
         assert isinstance(s, LinearSolver), name
         assert isinstance(s.needs_near_nullspace, bool) and isinstance(s.supports_multiple_rhs, bool)
-        assert isinstance(s.accepts_full_data, bool)
+        assert isinstance(s.accepts_full_data, bool) and isinstance(s.reuses_factorisation, bool)
 
 
 def _members(protocol):

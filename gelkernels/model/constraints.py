@@ -131,6 +131,27 @@ class ReducedSystem:
         vector v (the linearised residual of solvers.static.solve_linear)."""
         return np.bincount(self._rows, weights=host_values(full_data) * v[self._cols], minlength=self.red.shape[0])
 
+    def sweep_order(self, X, block):
+        """The reduced unknowns sorted by their node's reference position along the axis of the
+        largest extent of X (n_nodes, 3), then along the next axes, then by node and component: a
+        sweep across the mesh whose band is the mesh's short side (seed 9.1's sheet: 107
+        against reverse Cuthill-McKee's 170; the direct solver weighs it, solvers/linear.py
+        _plan).  Positions are compared to 1e-9 of the extent, so that a row of control points
+        stays together; an unknown stands for the lowest full dof tied to it.  None when the
+        unknowns are not dofs of the nodes of X (a stacked batch)."""
+        if self.n == 0:
+            return None
+        rep = np.full(self.n, np.iinfo(np.int64).max)
+        np.minimum.at(rep, self.free_red, self.free_full)
+        node, comp = rep // block, rep % block
+        if node.max() >= X.shape[0]:
+            return None
+        extent = np.ptp(X, axis=0)
+        scale = max(float(extent.max()), np.finfo(float).tiny)
+        axes = np.argsort(-extent, kind="stable")
+        keys = [np.round(X[node, a] / scale, 9) for a in axes]
+        return np.lexsort((comp, node, keys[2], keys[1], keys[0]))
+
     def vector(self, full):
         """Reduced residual: sum of the full entries onto their reduced dof."""
         return np.bincount(self.free_red, weights=full[self.free_full], minlength=self.n)

@@ -67,6 +67,7 @@ class ShellModel:
         self.edge_loads = []
         self.surface_loads = []     # (SurfaceLoad, history or None)
         self._reduced = None
+        self._band_orders = None     # (ReducedSystem, its band_orderings())
 
     # --- material parameters per quadrature point (F4; issue 13) ----------------------
     @property
@@ -236,6 +237,17 @@ class ShellModel:
         if self._reduced is None:
             self._reduced = ReducedSystem(self.assembler.pattern, self.constraints.reduction())
         return self._reduced
+
+    def band_orderings(self):
+        """Orders of the reduced unknowns that a banded factorisation may use (the sweep along
+        the mesh, ReducedSystem.sweep_order; solvers/linear.py DirectSolver.set_orderings),
+        made once per reduction."""
+        red = self.reduced
+        kept = self._band_orders
+        if kept is None or kept[0] is not red:
+            order = red.sweep_order(self.disc.X, self.block)
+            kept = self._band_orders = (red, () if order is None else (order,))
+        return kept[1]
 
     def field_masks(self):
         """(name, mask over the reduced dofs, round-off floor of its residual) of each field of

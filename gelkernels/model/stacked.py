@@ -76,6 +76,7 @@ class StackedGelModel(GelModel):
         self.point_forces = np.concatenate([m.point_forces for m in members])
         self.edge_loads, self.surface_loads, self.histories = [], [], []   # members apply their own
         self._reduced = None
+        self._band_orders = None
         self._nn = nn
 
     def split(self, a):
