@@ -25,7 +25,6 @@ docs/inverse.md.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 
 
 @dataclass
@@ -161,6 +160,8 @@ class MMA:
         def x_minus_low(xs):
             return xs - low
 
+        from scipy.optimize import minimize      # here: scipy.optimize costs ~0.2 s to import, and
+                                                 # `gelshell run` imports this module without solving
         r = minimize(neg_dual, np.ones(m), jac=True, method="L-BFGS-B", bounds=[(0.0, None)] * m,
                      options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 1000})
         lam = np.maximum(r.x, 0.0)
