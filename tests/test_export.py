@@ -107,18 +107,60 @@ def test_figures_from_results_and_arrays(results, tmp_path):
 # ------------------------------------------------------------------ figures a reader can use (issue 16, item 5)
 @pytest.fixture
 def drawn(monkeypatch):
-    """The matplotlib figures the figure functions save, in order."""
+    """The matplotlib figures the figure functions save, in order (through savefig or
+    figures.save_tight)."""
     from matplotlib.figure import Figure
 
+    from gelkernels.io import figures
+
     figs = []
-    save = Figure.savefig
+    save, tight = Figure.savefig, figures.save_tight
 
     def keep(self, *a, **k):
         figs.append(self)
         return save(self, *a, **k)
 
+    def keep_tight(fig, *a, **k):
+        figs.append(fig)
+        return tight(fig, *a, **k)
+
     monkeypatch.setattr(Figure, "savefig", keep)
+    monkeypatch.setattr(figures, "save_tight", keep_tight)
     return figs
+
+
+def test_save_tight_crops_to_the_drawing_in_one_draw(tmp_path):
+    """save_tight: the PNG holds every pixel the figure draws (as many non-background pixels as
+    the uncropped render), a background border of the pad, the dpi asked for, and about the size
+    of savefig(bbox_inches="tight") (within 10%), from one draw."""
+    import matplotlib.image as mimage
+
+    from gelkernels.io.figures import _plt, save_tight
+
+    plt = _plt()
+    fig = plt.figure(figsize=(6, 3))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot([0, 1], [0, 1], [0, 1])
+    fig.add_subplot(1, 2, 2).plot([0, 1], [1, 0])
+    fig.suptitle("a title")
+    draws = []
+    fig.canvas.mpl_connect("draw_event", draws.append)
+    save_tight(fig, tmp_path / "t.png", dpi=80)
+    assert len(draws) == 1
+    full = np.array(fig.canvas.buffer_rgba())            # a copy: savefig draws into the buffer again
+    fig.savefig(tmp_path / "ref.png", dpi=80, bbox_inches="tight")
+    plt.close(fig)
+    img = (mimage.imread(tmp_path / "t.png") * 255).round().astype(np.int16)
+    ref = mimage.imread(tmp_path / "ref.png")
+    white = np.array([255, 255, 255, 255])
+    assert np.count_nonzero(np.any(img != white, axis=2)) == np.count_nonzero(np.any(full != white, axis=2))
+    pad = 8                                              # 0.1 inch at 80 dpi
+    for edge in (img[:pad - 1], img[-pad + 1:], img[:, :pad - 1], img[:, -pad + 1:]):
+        assert np.all(edge == white)
+    assert abs(img.shape[0] / ref.shape[0] - 1) < 0.1 and abs(img.shape[1] / ref.shape[1] - 1) < 0.1
+    from PIL import Image
+
+    assert np.allclose(Image.open(tmp_path / "t.png").info["dpi"], (80, 80), atol=0.01)
 
 
 def _panels(fig):

@@ -239,9 +239,32 @@ def plot_shape(results, path, field=None, outputs=None, samples=(31, 31)):
     shown = "" if len(frames) == n else f", {len(frames)} of {n} outputs"
     fig.suptitle(f"{name}: deformed shape coloured by {field}"
                  + (f", displacement magnified {mag:g}x" if mag != 1.0 else "") + shown)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+    save_tight(fig, path, dpi=110)
     plt.close(fig)
     return path
+
+
+def save_tight(fig, path, dpi, pad_inches=0.1):
+    """Save an Agg figure as PNG cropped to what it draws plus `pad_inches`: what
+    ``savefig(path, dpi=dpi, bbox_inches="tight")`` gives, from one draw instead of two (the
+    tight box of 3D axes takes a draw of its own: a third of a five-panel shape figure's time).
+    The crop is the box of the pixels that differ from the figure's background colour."""
+    import matplotlib.image as mimage
+    from matplotlib.colors import to_rgba
+
+    fig.set_dpi(dpi)
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())
+    background = np.round(np.array(to_rgba(fig.get_facecolor())) * 255).astype(np.int16)
+    ink = np.any(img.astype(np.int16) != background, axis=2)
+    rows, cols = np.nonzero(ink.any(axis=1))[0], np.nonzero(ink.any(axis=0))[0]
+    if rows.size:
+        pad = int(round(pad_inches * dpi))
+        out = np.empty((rows[-1] - rows[0] + 1 + 2 * pad, cols[-1] - cols[0] + 1 + 2 * pad, 4), dtype=img.dtype)
+        out[...] = background                  # the pad, also where the drawing reaches the figure's edge
+        out[pad:-pad or None, pad:-pad or None] = img[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        img = out
+    mimage.imsave(path, img, dpi=dpi, format="png")
 
 
 def force_displacement(r):
