@@ -288,6 +288,37 @@ def test_flipped_bit_refuses_the_restart(ref, tmp_path, dataset):
     assert _sha(bad) == digest
 
 
+@pytest.mark.parametrize("torn", ["n_steps", "completed"])
+def test_status_torn_by_a_kill_while_finishing_is_continued(ref, tmp_path, torn):
+    """finish() writes the status's step count, message, flag and digest one after the other
+    (each a single-page write): a kill between them leaves datasets that pass their checksums
+    but not the digest.  Such a file (torn after the step count, or after the flag too) reads as
+    stopped, not damaged: `info` says so and --restart ends bitwise in the uninterrupted run's
+    state (before, the restart was refused as damaged and the finished steps were lost)."""
+    import h5py
+
+    from gelkernels.io.results import STATUS_TORN, _status_digest
+
+    bad = tmp_path / "torn.h5"
+    shutil.copy(ref / "ref.h5", bad)
+    with h5py.File(bad, "r+") as f:          # the status before finish(): flag 0, no message, 0 steps
+        width = f["status/message"].dtype.itemsize
+        f["status/digest"][0] = _status_digest(0, b"", 0, width).encode()
+        if torn == "n_steps":
+            f["status/completed"][0] = 0
+            f["status/message"][0] = b""
+    with Results(bad) as c:
+        c.verify()
+        assert c.status_torn and not c.completed and c.message == STATUS_TORN
+    r = _cli("info", bad, cwd=tmp_path, timeout=FAST)
+    assert r.returncode == 0 and '"completed": false' in r.stdout and "--restart continues it" in r.stdout, r.stdout
+    r = _cli("run", SMALL, "--results", bad, "--restart", *BASE, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    _same_results(ref / "ref.h5", bad)
+    with Results(bad) as b:
+        assert not b.status_torn
+
+
 def test_flipped_bit_in_an_output_refuses_export(ref, tmp_path):
     """A flipped bit in outputs/x of a complete file: export and info exit 2 naming outputs/x."""
     bad = tmp_path / "ref.h5"

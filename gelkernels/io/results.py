@@ -72,6 +72,10 @@ from gelkernels.kernels.layout import PRM_AUX, PRM_CHI, PRM_DIFF, PRM_MOD, PRM_O
 from gelkernels.nurbs.element_data import element_basis
 from gelkernels.units import UNIT_TABLE
 
+#: Results.message of a file whose status a kill tore while the run recorded its end
+STATUS_TORN = ("the run was stopped while it recorded its end (the status group is incomplete); "
+               "its finished steps are intact: --restart continues it")
+
 #: columns of /mesh/material: the kernels' parameter slots (gelkernels/kernels/layout.py)
 MATERIAL_SLOTS = {"modulus": PRM_MOD, "aux": PRM_AUX, "chi": PRM_CHI, "RT": PRM_RT, "omega": PRM_OMEGA,
                   "dry_thickness": PRM_TD, "diffusivity": PRM_DIFF}
@@ -612,23 +616,34 @@ class Results:
         flag = bool(self._read("status/completed", 0))
         if flag and self.format_version >= 2:
             self.verify_status()
+            return not self.status_torn
         return flag
 
     @property
     def message(self):
         """Why the run did not complete ("" otherwise)."""
+        if self.format_version >= 2 and self.status_torn:
+            return STATUS_TORN
         return self._read("status/message", 0).decode("utf-8", "replace")
 
-    def verify_status(self):
-        """Check the status group's digest and its step count (format 2); raises
-        ResultsIntegrityError naming status/completed when they disagree."""
-        if self.format_version < 2:
-            return
+    @property
+    def status_torn(self):
+        """True when the status datasets each pass their checksums but not the status digest: the
+        run was killed while it recorded its end (finish() writes the four one after the other),
+        so the file holds every finished step and is continued, not refused (format 2)."""
         flag, msg = int(self._read("status/completed", 0)), self._read("status/message", 0)
         n = int(self._read("status/n_steps", 0))
         width = self.f["status/message"].dtype.itemsize
-        if self._read("status/digest", 0).decode() != _status_digest(flag, msg, n, width):
-            raise ResultsIntegrityError(self.path, "status/completed", "does not match the status digest")
+        return self._read("status/digest", 0).decode() != _status_digest(flag, msg, n, width)
+
+    def verify_status(self):
+        """Check the status group's step count against the file (format 2); raises
+        ResultsIntegrityError naming status/completed when a status that passes its digest says
+        complete with other steps than the file holds.  A status torn by a kill while it was
+        written (status_torn) reads as not completed."""
+        if self.format_version < 2 or self.status_torn:
+            return
+        flag, n = int(self._read("status/completed", 0)), int(self._read("status/n_steps", 0))
         if flag and n != self.n_steps:
             raise ResultsIntegrityError(self.path, "status/completed", f"says complete with {n} steps, the file "
                                                                         f"holds {self.n_steps}")
