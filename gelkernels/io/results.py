@@ -650,7 +650,8 @@ class Results:
 
     def verify(self):
         """Check the whole file before it is trusted (restart): every dataset's Fletcher32
-        checksums, the digest of the checkpoint slot in use and the status digest.  Raises
+        checksums, the digest of the checkpoint slot in use and the status (verify_status: a
+        status torn while the run recorded its end reads as stopped, not as damage).  Raises
         ResultsIntegrityError naming the dataset that fails.  Of the checkpoint only the slot in use
         is read: the writer rewrites the other one at every step, so a run killed meanwhile may have
         left it torn (a write cut at a page boundary), and it is never read again."""
