@@ -361,12 +361,11 @@ class _BandPlan:
         n = A.shape[0]
         G = sp.csr_matrix((np.ones(A.nnz), A.indices, A.indptr), shape=A.shape)
         rcm = csgraph.reverse_cuthill_mckee((G + G.T).tocsr(), symmetric_mode=True).astype(np.int64)
-        best = None
+        best, entry_rows = None, np.repeat(np.arange(n), np.diff(A.indptr))
         for p in (rcm,) + tuple(c for c in candidates if c.shape == (n,)):
             pinv = np.empty(n, dtype=np.int64)
             pinv[p] = np.arange(n)
-            rows = pinv[np.repeat(np.arange(n), np.diff(A.indptr))]
-            cols = pinv[A.indices]
+            rows, cols = pinv[entry_rows], pinv[A.indices]
             kl, ku = int(max(0, np.max(rows - cols))), int(max(0, np.max(cols - rows)))
             if best is None or kl * (kl + ku) < best[1] * (best[1] + best[2]):
                 best = (p, kl, ku, rows, cols)

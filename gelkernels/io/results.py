@@ -477,7 +477,7 @@ class ResultsWriter:
         d["status/n_steps"][0] = self.n_written
         d["status/message"][0] = msg
         d["status/completed"][0] = flag
-        d["status/digest"][0] = _status_digest(flag, msg, self.n_written, d["status/message"].dtype.itemsize).encode()
+        d["status/digest"][0] = _status_digest(flag, msg, self.n_written, _MSG).encode()
         self.f.flush()
 
     def discard(self):
@@ -615,8 +615,7 @@ class Results:
         the file has the steps it recorded, see verify_status)."""
         flag = bool(self._read("status/completed", 0))
         if flag and self.format_version >= 2:
-            self.verify_status()
-            return not self.status_torn
+            return self.verify_status()
         return flag
 
     @property
@@ -639,14 +638,17 @@ class Results:
     def verify_status(self):
         """Check the status group's step count against the file (format 2); raises
         ResultsIntegrityError naming status/completed when a status that passes its digest says
-        complete with other steps than the file holds.  A status torn by a kill while it was
-        written (status_torn) reads as not completed."""
-        if self.format_version < 2 or self.status_torn:
-            return
+        complete with other steps than the file holds.  Returns False for a status torn by a kill
+        while it was written (status_torn: it reads as not completed), else True."""
+        if self.format_version < 2:
+            return True
+        if self.status_torn:
+            return False
         flag, n = int(self._read("status/completed", 0)), int(self._read("status/n_steps", 0))
         if flag and n != self.n_steps:
             raise ResultsIntegrityError(self.path, "status/completed", f"says complete with {n} steps, the file "
                                                                         f"holds {self.n_steps}")
+        return True
 
     def verify(self):
         """Check the whole file before it is trusted (restart): every dataset's Fletcher32
