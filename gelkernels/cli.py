@@ -502,5 +502,46 @@ def main(argv=None):
         return EXIT_INTERRUPTED
 
 
+def console():
+    """The `gelshell` console script: main(), then the process's end without the interpreter's
+    teardown where nothing is left to write (_fast_exit)."""
+    code = main()
+    _fast_exit(code)
+    sys.exit(code)
+
+
+def _fast_exit(code):
+    """End the process with `code` by os._exit after the atexit handlers, the backends' release
+    (Taichi's offline cache written) and flushed output, skipping the teardown of the interpreter's
+    modules and of the frameworks' native runtimes, 0.3-0.5 s of a seed 9.1 run (docs/performance.md,
+    "The end of a process").  Only where no HDF5 file is open, no child process is left and no
+    thread but this one runs; otherwise it returns and the process ends as usual."""
+    import atexit
+    import threading
+
+    if "h5py" in sys.modules:
+        import h5py
+
+        if h5py.h5f.get_obj_count(h5py.h5f.OBJ_ALL, h5py.h5f.OBJ_FILE):
+            return
+    if "multiprocessing" in sys.modules:
+        import multiprocessing
+
+        if multiprocessing.active_children():
+            return
+    from gelkernels.backends import release_backends
+
+    release_backends()
+    if any(t is not threading.current_thread() and not t.daemon for t in threading.enumerate()):
+        return
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

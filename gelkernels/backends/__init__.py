@@ -71,6 +71,14 @@ def get_backend(spec=None, device=None, threads=None):
     return _CACHE[key]
 
 
+def release_backends():
+    """Finish the initialised backends before a process ends without the interpreter's teardown
+    (cli.console): Taichi's program finalised, which writes its offline cache; Warp's pool of
+    host threads shut down.  The backend objects are unusable afterwards."""
+    for key in list(_CACHE):
+        _CACHE.pop(key).release()
+
+
 def cuda_driver_available():
     """True when the CUDA driver library loads and cuInit succeeds (no backend is initialised)."""
     import ctypes

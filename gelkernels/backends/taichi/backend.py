@@ -31,42 +31,43 @@ CPU_THREADING = {"make_cpu_multithreading_loop": False, "cpu_block_dim_adaptive"
                  "default_cpu_block_dim": DEFAULT_CPU_BLOCK}
 
 
-def _memoize_position_info():
-    """Serve Taichi's per-node source excerpts from a cache (docs/performance.md, issue 17 item 4).
+def _short_position_info():
+    """Give the nodes of the translated kernel modules a one-line source location (docs/performance.md,
+    issue 17 item 4).
 
     Taichi 1.7 builds every kernel's front-end IR from the Python AST in each process, also when
-    the compiled kernel then comes from the offline cache, and formats a source excerpt with a
-    caret line (textwrap) for every node it visits, for its error messages: 2.0 of the 3.7 s that
-    the seed 9.1 kernels' front end took, since a device function's nodes are visited once per
-    call site and per unrolled iteration.  The excerpt is a function of the source lines and the
-    node's position alone, so a cache keyed by them returns the same strings (the IR, its debug
-    information and the offline-cache keys are unchanged).  Left alone when Taichi's internals
-    differ from what this expects."""
+    the compiled kernel then comes from the offline cache, and formats for every node it visits a
+    source excerpt with a caret line, wrapped by textwrap: the string each IR statement carries as
+    its debug information, shown only by Taichi's debug mode.  For the seed 9.1 kernel that was a
+    quarter of its 1.3 s front end (30 900 nodes: a device function's nodes are visited once per
+    call site and unrolled iteration).  For a node of a translated module (kernels/lang.py) the
+    location is now 'File "...", line N, in f:' and the source line, as Taichi itself writes it
+    for Python 3.7, kept per node position; the caret excerpt is still made where Taichi reports
+    a compilation error (while an exception is being handled), and for any other code.  Left
+    alone when Taichi's internals differ from what this expects."""
     try:
         from taichi.lang.ast import ast_transformer_utils as tu
         original = tu.ASTTransformerContext.get_pos_info
     except (ImportError, AttributeError):
         return
-    if getattr(original, "memoized", False):
+    if getattr(original, "short", False):
         return
     cache = {}
 
     def get_pos_info(self, node):
         try:
-            body = getattr(node, "body", None)
-            first = node.lineno - 1
-            last = max(node.end_lineno, body[0].lineno if isinstance(body, list) and body else 0)
-            key = (self.file, self.lineno_offset, self.indent, self.func.func.__name__, type(node).__name__,
-                   node.lineno, node.end_lineno, node.col_offset, node.end_col_offset,
-                   body[0].lineno if isinstance(body, list) and body else None, tuple(self.src[first:last]))
+            if not self.file.endswith(TRANSLATED) or sys.exc_info()[1] is not None:
+                return original(self, node)
+            key = (self.file, node.lineno + self.lineno_offset, self.func.func.__name__)
+            msg = cache.get(key)
+            if msg is None:
+                msg = cache[key] = (f'File "{self.file}", line {key[1]}, in {key[2]}:\n'
+                                    f"{self.src[node.lineno - 1]}\n")
+            return msg
         except Exception:                  # anything unexpected: Taichi's own path
             return original(self, node)
-        msg = cache.get(key)
-        if msg is None:
-            msg = cache[key] = original(self, node)
-        return msg
 
-    get_pos_info.memoized = True
+    get_pos_info.short = True
     tu.ASTTransformerContext.get_pos_info = get_pos_info
 
 
@@ -138,7 +139,7 @@ def _init(device, threads):
                                "re-initialised: pass threads=None to use the initialised threads, or "
                                "start a new process")
         return
-    _memoize_position_info()
+    _short_position_info()
     _shortcut_source_lookups()
     kw = dict(CPU_THREADING) if device == "cpu" else {}
     if device == "cpu" and threads:
@@ -232,6 +233,12 @@ class TaichiBackend:
 
     def synchronize(self):
         ti.sync()
+
+    def release(self):
+        """Finalise Taichi's program (backends.release_backends): its offline cache is written."""
+        if _STATE["arch"] is not None:
+            ti.lang.impl.get_runtime().clear()
+            _STATE["arch"] = None
 
 
 _SCALARS = (int, float, np.integer, np.floating)

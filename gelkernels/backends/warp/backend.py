@@ -131,6 +131,13 @@ class WarpBackend:
     def synchronize(self):
         wp.synchronize_device(self._wdev)
 
+    def release(self):
+        """Shut the host-thread pool down (backends.release_backends; Warp's caches are on disk)."""
+        with _POOL_LOCK:
+            if _POOL["pool"] is not None:
+                _POOL["pool"].shutdown(wait=True)
+            _POOL["pool"], _POOL["workers"] = None, 0
+
 
 def _launch_key(kernel, dim, args):
     """The key of a recorded launch: kernel, grid and the identity of its array arguments."""
