@@ -120,13 +120,12 @@ class WarpBackend:
 
     def _command(self, kernel, dim, args, cache):
         """The launch of `kernel` over `dim` recorded in `cache` for its array arguments (recorded
-        on first use), with the scalar arguments of `args` set."""
-        cmd = recorded(cache, _launch_key(kernel, dim, args),
-                       lambda: wp.launch(kernel, dim=dim, inputs=args, device=self._wdev, record_cmd=True))
-        for i, a in enumerate(args):
-            if not isinstance(a, wp.array):
-                cmd.set_param_at_index(i, a)
-        return cmd
+        on first use), with the scalar arguments of `args` set where they differ from the values
+        it holds (most of an assembly's scalars, lam0 and the schedule's, never change; Warp packs
+        a scalar through ctypes at every set)."""
+        cmd = recorded(cache, _launch_key(kernel, dim, args), lambda: _Recorded(kernel, dim, args, self._wdev))
+        cmd.set_scalars(args)
+        return cmd.cmd
 
     def synchronize(self):
         wp.synchronize_device(self._wdev)
@@ -137,6 +136,23 @@ class WarpBackend:
             if _POOL["pool"] is not None:
                 _POOL["pool"].shutdown(wait=True)
             _POOL["pool"], _POOL["workers"] = None, 0
+
+
+class _Recorded:
+    """A recorded Warp launch (wp.launch(record_cmd=True)) and the scalar arguments it holds."""
+
+    def __init__(self, kernel, dim, args, device):
+        self.cmd = wp.launch(kernel, dim=dim, inputs=args, device=device, record_cmd=True)
+        self.scalars = {i: a for i, a in enumerate(args) if not isinstance(a, wp.array)}
+
+    def set_scalars(self, args):
+        """Set the scalar arguments of `args` that differ from the held ones (equal in value and type)."""
+        held = self.scalars
+        for i, old in held.items():
+            a = args[i]
+            if a != old or type(a) is not type(old):
+                self.cmd.set_param_at_index(i, a)
+                held[i] = a
 
 
 def _launch_key(kernel, dim, args):
