@@ -101,12 +101,13 @@ class DirectSolver:
 
     def solve(self, K, b, near_nullspace=None):
         K = sp.csr_matrix(K)
-        diag = np.abs(K.diagonal())
+        perm, bounds = self._blocks(K)
+        layout = self._pattern[4]
+        diag = np.abs(K.diagonal() if layout is None else layout.diagonal(K.data))
         if not np.all(np.isfinite(diag)):
             raise LinearSolverError("direct solver: non-finite entries on the tangent's diagonal")
         d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))   # zero blocks (multipliers) unscaled
         self.stats["solves"] += 1
-        perm, bounds = self._blocks(K)
         self._lus = self._last_pivots = self._last = None   # the last factors go before the next ones come
         dc = d if np.ndim(b) == 1 else d[:, None]           # one or several right-hand sides
         rhs = dc * b
@@ -116,8 +117,9 @@ class DirectSolver:
         def block(lo_hi):
             lo, hi = lo_hi
             where = "" if len(bounds) == 2 else f" (independent block of rows {lo}:{hi})"
-            return _factor_solve(_scaled_rows(K, d, lo, hi), rhs[lo:hi], where, self.pivot_threshold,
-                                 self._orders, (lo, hi), banded, self._candidates)
+            A = layout.scaled(K, d) if layout is not None else _scaled_rows(K, d, lo, hi)
+            return _factor_solve(A, rhs[lo:hi], where, self.pivot_threshold, self._orders, (lo, hi), banded,
+                                 self._candidates)
 
         # the banded LU holds the GIL (scipy's LAPACK wrappers): a system of independent blocks
         # keeps SuperLU, whose blocks run in parallel threads; the inertia mode pivots on the diagonal
@@ -157,7 +159,8 @@ class DirectSolver:
         return self._last_pivots
 
     def _blocks(self, K):
-        """(permutation making the blocks contiguous or None, chunk bounds) of K's pattern."""
+        """(permutation making the blocks contiguous or None, chunk bounds) of K's pattern; the
+        pattern's _Layout where it is one block in canonical form (sorted, no duplicates)."""
         p = self._pattern
         if p is not None and np.array_equal(p[0], K.indptr) and np.array_equal(p[1], K.indices):
             return p[2], p[3]
@@ -173,7 +176,8 @@ class DirectSolver:
                     bounds = np.unique(starts[np.searchsorted(starts, targets)])
                 perm = None if np.array_equal(order, np.arange(K.shape[0])) else order
         self.stats["blocks"] = len(bounds) - 1
-        self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds)
+        layout = _Layout(K) if len(bounds) == 2 and K.has_canonical_format else None
+        self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds, layout)
         return perm, bounds
 
 
@@ -185,6 +189,42 @@ def _unscaled(x, perm):
     if not np.all(np.isfinite(x)):
         raise LinearSolverError("direct solver: the tangent is singular (non-finite solution)")
     return x
+
+
+class _Layout:
+    """What DirectSolver.solve needs of a one-block pattern in canonical form, made once per
+    pattern: each entry's row, the diagonal's entries, and the pattern without the explicit
+    zeros of the last matrix (`scaled`).  `diagonal` and `scaled` give what K.diagonal() and
+    `_scaled_rows(K, d, 0, n)` give (the same floating-point operations), without building the
+    rows, the matrix and its zero-free copy again at every solve (docs/performance.md, "The
+    direct solver's set-up")."""
+
+    def __init__(self, K):
+        n = K.shape[0]
+        self.shape = K.shape
+        self.rows = np.repeat(np.arange(n), np.diff(K.indptr))
+        on = self.rows == K.indices
+        self.diag = np.zeros(n, dtype=np.int64)
+        self.diag[self.rows[on]] = np.nonzero(on)[0]
+        self.has_diag = np.zeros(n, dtype=bool)
+        self.has_diag[self.rows[on]] = True
+        self.mask = self.indptr = self.indices = None
+
+    def diagonal(self, data):
+        """K's diagonal from its data (0 where the pattern has no diagonal entry)."""
+        return np.where(self.has_diag, data[self.diag], 0.0)
+
+    def scaled(self, K, d):
+        """D^-1/2 K D^-1/2 (d = diag^-1/2) without its explicit zeros, as `_scaled_rows` of the
+        whole matrix; the zero-free pattern is kept while the zeros stay where they were."""
+        data = K.data * d[self.rows] * d[K.indices]
+        keep = data != 0
+        if self.mask is None or not np.array_equal(keep, self.mask):
+            self.mask = keep
+            self.indices = K.indices[keep]
+            self.indptr = np.zeros(self.shape[0] + 1, dtype=K.indptr.dtype)
+            np.cumsum(np.bincount(self.rows[keep], minlength=self.shape[0]), out=self.indptr[1:])
+        return sp.csr_matrix((data[keep], self.indices, self.indptr), shape=self.shape)
 
 
 def _scaled_rows(K, d, lo, hi):

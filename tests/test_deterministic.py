@@ -83,34 +83,57 @@ def test_warp_host_threads_are_bitwise_equal():
     assert np.array_equal(r3[0][1], r3[1][1])
 
 
+def _assemble_sequence(backend, recorded):
+    """Tangents, residuals, phi and the adjoint partials of an assembler across changing time
+    steps and states, with its recorded launches or (recorded False) through the framework;
+    the size of its record cache after each round; the assembler."""
+    asm, x, mu, d = _assembler(backend, "colours")
+    if not recorded:
+        asm._recorded = None
+    rng = np.random.default_rng(7)
+    res, sizes = [], []
+    for dt, want_K in ((10.0, True), (3.0, False), (7.5, True)):
+        asm.set_history(np.full(d.wq.shape, 0.35))
+        xs = x + 0.01 * rng.standard_normal(x.shape)
+        res.append(asm.assemble(xs, mu, dt, want_K) + (asm.phi,))
+        adj = rng.standard_normal(asm.pattern.ndof)
+        res.append((asm.parameter_partials(xs, mu, dt, adj),) + asm.history_partials(xs, mu, adj))
+        sizes.append(None if asm._recorded is None else len(asm._recorded))
+    return res, sizes, asm
+
+
+def _assert_bitwise(plain, rec):
+    for a, b in zip(plain, rec):
+        for u, v in zip(a, b):
+            assert (u is None and v is None) or np.array_equal(u, v)
+    assert np.abs(plain[1][0]).max() > 0 and np.abs(plain[1][1]).max() > 0
+
+
 def test_recorded_launches_equal_plain_launches(backend):
     """The assemblers' recorded launches (a launch context set once per kernel and set of arrays,
     replayed with new scalars: Warp's recorded commands, Taichi's _RecordedLaunch on the CPU) give
     bit for bit what launches through the framework give, for tangents, residuals, phi and the
     adjoint parameter and history partials, across changing time steps and states; repeated
     adjoint calls reuse their records (the cache does not grow)."""
-    def run(recorded):
-        asm, x, mu, d = _assembler(backend, "colours")
-        if not recorded:
-            asm._recorded = None
-        rng = np.random.default_rng(7)
-        res, sizes = [], []
-        for dt, want_K in ((10.0, True), (3.0, False), (7.5, True)):
-            asm.set_history(np.full(d.wq.shape, 0.35))
-            xs = x + 0.01 * rng.standard_normal(x.shape)
-            res.append(asm.assemble(xs, mu, dt, want_K) + (asm.phi,))
-            adj = rng.standard_normal(asm.pattern.ndof)
-            res.append((asm.parameter_partials(xs, mu, dt, adj),) + asm.history_partials(xs, mu, adj))
-            sizes.append(None if asm._recorded is None else len(asm._recorded))
-        return res, sizes
-
-    plain, _ = run(False)
-    rec, sizes = run(True)
+    plain, _, _ = _assemble_sequence(backend, False)
+    rec, sizes, _ = _assemble_sequence(backend, True)
     assert sizes[0] > 0 and sizes[1] == sizes[2] == sizes[0]
-    for a, b in zip(plain, rec):
-        for u, v in zip(a, b):
-            assert (u is None and v is None) or np.array_equal(u, v)
-    assert np.abs(plain[1][0]).max() > 0 and np.abs(plain[1][1]).max() > 0
+    _assert_bitwise(plain, rec)
+
+
+def test_taichi_records_without_replay_equal_plain_launches(monkeypatch):
+    """Taichi's recorded launches as they run on CUDA (a new launch context filled per launch,
+    `REPLAYED` without the device), here on the CPU: bit for bit the launches through Taichi."""
+    import gelkernels.backends.taichi.backend as tb
+
+    plain, _, _ = _assemble_sequence("taichi:cpu", False)
+    monkeypatch.setattr(tb, "REPLAYED", ())
+    rec, sizes, asm = _assemble_sequence("taichi:cpu", True)
+    assert sizes[0] > 0 and sizes[1] == sizes[2] == sizes[0]
+    records = list(asm._recorded.values())
+    assert records and all(r._ctx is None for r in records)
+    assert any(kind == "nd" for r in records for _, kind in r._sets)      # ndarrays set as ndarrays
+    _assert_bitwise(plain, rec)
 
 
 def _bitwise_on_schedules(asm, conn, n_nodes, assemble, slots=None):

@@ -255,3 +255,37 @@ def test_mesh_sweep_narrows_the_band(backend):
     s.set_orderings([sweep.copy()])              # the same orders: the plan is kept
     assert s._orders[(0, red.n)] is plan
     print(f"{backend}: band {rcm.kl} (reverse Cuthill-McKee) -> {plan.kl} (sweep)")
+
+
+def test_pattern_layout_gives_the_scaled_matrix_of_every_solve():
+    """The one-block layout (solvers.linear._Layout) gives the diagonal and the scaled, zero-free
+    matrix that K.diagonal() and _scaled_rows give (bitwise: the same operations), also when
+    explicit zeros of the fixed pattern come and go between solves; a solver fed the same
+    tangents in an unsorted copy of the pattern (no layout: the general path) solves bitwise
+    alike."""
+    from solvers.linear import _Layout, _scaled_rows
+
+    K = _strip(12, 4, seed=5)
+    n = K.shape[0]
+    rng = np.random.default_rng(5)
+    lay = _Layout(K)
+    off = np.nonzero(lay.rows != K.indices)[0]          # zeros off the diagonal only
+    fast, plain = DirectSolver(threads=1), DirectSolver(threads=1)
+    for zeros in (0, 7, 7, 0, 13):
+        Kz = K.copy()
+        Kz.data = K.data * (1.0 + 0.1 * rng.standard_normal(K.nnz))
+        if zeros:
+            Kz.data[off[::zeros]] = 0.0
+        d = 1.0 / np.sqrt(np.abs(Kz.diagonal()))
+        assert np.array_equal(lay.diagonal(Kz.data), Kz.diagonal())
+        A, ref = lay.scaled(Kz, d), _scaled_rows(Kz, d, 0, n)
+        assert A.nnz < K.nnz if zeros else A.nnz == K.nnz
+        for got, want in ((A.data, ref.data), (A.indices, ref.indices), (A.indptr, ref.indptr)):
+            assert np.array_equal(got, want)
+        shuffled = Kz.copy()
+        order = np.concatenate([np.arange(a, b)[::-1] for a, b in zip(Kz.indptr[:-1], Kz.indptr[1:])])
+        shuffled.indices, shuffled.data = Kz.indices[order].copy(), Kz.data[order].copy()
+        shuffled.has_sorted_indices = False
+        b = rng.standard_normal(n)
+        assert np.array_equal(fast.solve(Kz, b), plain.solve(shuffled, b))
+        assert fast._pattern[4] is not None and plain._pattern[4] is None

@@ -215,16 +215,18 @@ class TaichiBackend:
 
     def launch(self, kernel, dim, args, cache=None):
         """Launch `kernel` with `args` (its grid is in the kernel).  With a `cache` dict (owned by
-        the caller, an assembler) a launch on the CPU is recorded once per kernel and set of array
-        arguments and replayed with the scalar arguments set anew (`_RecordedLaunch`): Taichi's
-        argument checks and packing took about 0.25 ms of Python per launch, nine launches per
-        assembly (docs/performance.md, "Recorded Taichi launches").  On CUDA Taichi's launch
-        replaces the context's argument buffer by a device copy, so a context cannot be replayed
-        there: every launch goes through Taichi."""
-        if cache is None or self.device != "cpu":
+        the caller, an assembler) a launch is recorded once per kernel and set of array arguments
+        (`_RecordedLaunch`): Taichi's argument checks, its compiled-kernel lookup and packing
+        took about 0.25 ms of Python per launch on the CPU, nine launches per assembly
+        (docs/performance.md, "Recorded Taichi launches"), and 0.6 s of a seed 9.1 run on CUDA.
+        On the CPU the record's launch context is replayed with the scalar arguments set anew;
+        on CUDA Taichi's launcher replaces a context's argument buffer by a device copy that it
+        frees, so a context is not replayed there: each launch fills a new one (`REPLAYED`)."""
+        if cache is None:
             kernel(*args)
             return
-        recorded(cache, _launch_key(kernel, args), lambda: _RecordedLaunch(kernel, args)).launch(args)
+        recorded(cache, _launch_key(kernel, args),
+                 lambda: _RecordedLaunch(kernel, args, replay=self.device in REPLAYED)).launch(args)
 
     def launch_concurrent(self, kernel, runs, cache=None):
         """The runs' launches one after the other (host_threads = 1)."""
@@ -250,51 +252,89 @@ def _launch_key(kernel, args):
     return (id(kernel),) + tuple(None if isinstance(a, _SCALARS) else id(a) for a in args)
 
 
-class _RecordedLaunch:
-    """One Taichi CPU launch of a kernel whose array arguments were set once: the compiled kernel
-    (Taichi's `ensure_compiled` with the first call's arguments, then its offline or online
-    cache) and a launch context holding every array as a raw host pointer with its shape, a
-    Taichi ndarray included (on the CPU its memory is host memory).  `launch(args)` sets the
-    scalar arguments and runs the kernel: the context is reused as it is, which Taichi 1.7's CPU
-    launcher allows for external arrays (it only rewrites their pointers with the same values).
-    The record keeps the first call's arrays alive, so that their ids, the key of a record, stay
-    theirs; a later call must pass the same arrays (TaichiBackend.launch keys on them)."""
+#: devices on which a recorded launch replays its launch context (TaichiBackend.launch)
+REPLAYED = ("cpu",)
 
-    def __init__(self, kernel, args):
+
+class _RecordedLaunch:
+    """One Taichi launch of a kernel whose array arguments were set once: the compiled kernel
+    (Taichi's `ensure_compiled` with the first call's arguments, then its offline or online
+    cache) and how each argument enters a launch context.  With `replay` (the CPU) one context
+    holds every array as a raw host pointer with its shape, a Taichi ndarray included (on the
+    CPU its memory is host memory), and `launch(args)` sets the scalar arguments and runs the
+    kernel on it: Taichi 1.7's CPU launcher allows that for external arrays (it only rewrites
+    their pointers with the same values).  Without (CUDA), `launch(args)` fills a new context
+    as Taichi's own launch does (ndarrays as ndarrays, host arrays as external arrays) without
+    Taichi's checks and lookups.  The record keeps the first call's arrays alive, so that their
+    ids, the key of a record, stay theirs; a later call must pass the same arrays
+    (TaichiBackend.launch keys on them)."""
+
+    def __init__(self, kernel, args, replay=True):
         from taichi.lang import impl
         from taichi.types import primitive_types
-        from taichi.lang.util import to_numpy_type
 
         prim = kernel._primal
-        t_kernel = prim.compiled_kernels[prim.ensure_compiled(*args)]
+        self._kernel = t_kernel = prim.compiled_kernels[prim.ensure_compiled(*args)]
         self._prog = prog = impl.get_runtime().prog
         self._compiled = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
-        self._ctx = ctx = t_kernel.make_launch_context()
         self._arrays = [a for a in args if not isinstance(a, _SCALARS)]
-        self._scalars = []
         if len(prim.arguments) != len(args):
             raise TypeError(f"taichi kernel {prim.func.__name__}: {len(args)} arguments for "
                             f"{len(prim.arguments)} parameters")
+        self._sets = []          # (index, kind): "ext" a host pointer, "nd" an ndarray, "int", "float"
         for i, (param, a) in enumerate(zip(prim.arguments, args)):
             ann = param.annotation
             if isinstance(a, np.ndarray):
                 if not a.flags.c_contiguous:
                     raise ValueError(f"taichi kernel {prim.func.__name__}: argument {param.name} is not "
                                      "C-contiguous")
-                ctx.set_arg_external_array_with_shape((i,), int(a.ctypes.data), a.nbytes, list(a.shape), 0)
+                self._sets.append((i, "ext"))
             elif isinstance(a, ti.lang._ndarray.Ndarray):
-                nbytes = int(np.prod(a.shape)) * np.dtype(to_numpy_type(a.dtype)).itemsize
-                ctx.set_arg_external_array_with_shape((i,), int(prog.get_ndarray_data_ptr_as_int(a.arr)), nbytes,
-                                                      list(a.shape), 0)
+                self._sets.append((i, "ext" if replay else "nd"))
             elif id(ann) in primitive_types.integer_type_ids:
-                self._scalars.append((i, ctx.set_arg_int, int))
+                self._sets.append((i, "int"))
             elif id(ann) in primitive_types.real_type_ids:
-                self._scalars.append((i, ctx.set_arg_float, float))
+                self._sets.append((i, "float"))
             else:
                 raise TypeError(f"taichi kernel {prim.func.__name__}: argument {param.name} of type "
                                 f"{type(a).__name__} cannot be recorded")
+        self._fixed = [self._array_setting(i, args[i], kind) for i, kind in self._sets if kind in ("ext", "nd")]
+        self._scalar_kinds = [(i, kind == "int") for i, kind in self._sets if kind in ("int", "float")]
+        self._ctx = None
+        if replay:
+            self._ctx = ctx = self._context(args)
+            self._scalars = [(i, ctx.set_arg_int if is_int else ctx.set_arg_float, int if is_int else float)
+                             for i, is_int in self._scalar_kinds]
+
+    def _array_setting(self, i, a, kind):
+        """(launch-context method name, its arguments) that set array argument i to `a`."""
+        from taichi.lang.util import to_numpy_type
+
+        if kind == "nd":
+            return "set_arg_ndarray", ((i,), a.arr)
+        if isinstance(a, np.ndarray):
+            return "set_arg_external_array_with_shape", ((i,), int(a.ctypes.data), a.nbytes, list(a.shape), 0)
+        nbytes = int(np.prod(a.shape)) * np.dtype(to_numpy_type(a.dtype)).itemsize    # an ndarray in host memory
+        return "set_arg_external_array_with_shape", ((i,), int(self._prog.get_ndarray_data_ptr_as_int(a.arr)), nbytes,
+                                                     list(a.shape), 0)
+
+    def _context(self, args):
+        """A new launch context with the record's arrays and the scalars of `args`."""
+        ctx = self._kernel.make_launch_context()
+        for name, setting in self._fixed:
+            getattr(ctx, name)(*setting)
+        for i, is_int in self._scalar_kinds:
+            if is_int:
+                ctx.set_arg_int((i,), int(args[i]))
+            else:
+                ctx.set_arg_float((i,), float(args[i]))
+        return ctx
 
     def launch(self, args):
-        for i, setter, cast in self._scalars:
-            setter((i,), cast(args[i]))
-        self._prog.launch_kernel(self._compiled, self._ctx)
+        ctx = self._ctx
+        if ctx is None:
+            ctx = self._context(args)
+        else:
+            for i, setter, cast in self._scalars:
+                setter((i,), cast(args[i]))
+        self._prog.launch_kernel(self._compiled, ctx)
