@@ -381,11 +381,15 @@ class CuDSSSolver:
         self.last_times[name] = self.last_times.get(name, 0.0) + t1 - t0
         return t1
 
+    def _begin(self):
+        """Start a solve's phase timing (earlier device work first, with timing); its start."""
+        self._mark("pending", time.perf_counter())
+        self.last_times = {}
+        return time.perf_counter()
+
     def solve(self, K, b, near_nullspace=None):
         xp = self.xp
-        self._mark("pending", time.perf_counter())      # with timing: earlier device work first
-        self.last_times = {}
-        t0 = time.perf_counter()
+        t0 = self._begin()
         data, indices, indptr, n = self._arrays(K)
         t0 = self._mark("upload", t0)
         if K.shape[0] != K.shape[1]:
@@ -429,9 +433,7 @@ class CuDSSSolver:
         solvers/newton.py): the solve phase only.  LinearSolverError when there is none."""
         if self._scaling is None:
             raise LinearSolverError("cudss: no factorisation to reuse")
-        self._mark("pending", time.perf_counter())
-        self.last_times = {}
-        t0 = time.perf_counter()
+        t0 = self._begin()
         self.stats["solves"] += 1
         x = self._solve_factored(b)
         self._mark("solve", t0)

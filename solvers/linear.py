@@ -196,8 +196,8 @@ class _Layout:
     pattern: each entry's row, the diagonal's entries, and the pattern without the explicit
     zeros of the last matrix (`scaled`).  `diagonal` and `scaled` give what K.diagonal() and
     `_scaled_rows(K, d, 0, n)` give (the same floating-point operations), without building the
-    rows, the matrix and its zero-free copy again at every solve (docs/performance.md, "The
-    direct solver's set-up")."""
+    rows, the matrix and its zero-free copy again at every solve (docs/performance.md, "The end
+    of a process, Taichi's front end, the rest of a warm run")."""
 
     def __init__(self, K):
         n = K.shape[0]

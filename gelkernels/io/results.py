@@ -256,15 +256,13 @@ class ResultsWriter:
         try:
             self._create(scenario, model, linear_solver, threads, resume)
         except (OSError, RuntimeError) as exc:
-            exc = _write_failure(exc)
-            if exc is None:
+            failure = self._broken_by(exc)
+            if failure is None:
                 raise
-            self.broken = exc
-            self._silence()
             self.close()
             if atomic:
                 discard(self.path)
-            raise ResultsWriteError(self.target, exc, 0, placed=not atomic) from None
+            raise ResultsWriteError(self.target, failure, 0, placed=not atomic) from None
 
     def _create(self, scenario, model, linear_solver, threads, resume):
         monitor = self.monitor
@@ -378,12 +376,10 @@ class ResultsWriter:
         try:
             write(*args)
         except (OSError, RuntimeError) as exc:
-            exc = _write_failure(exc)
-            if exc is None:
+            failure = self._broken_by(exc)
+            if failure is None:
                 raise
-            self.broken = exc
-            self._silence()
-            raise ResultsWriteError(self.target, exc, self.n_written, self.placed) from None
+            raise ResultsWriteError(self.target, failure, self.n_written, self.placed) from None
         if not self.placed:
             os.replace(self.path, self.target)
             self.path, self.placed = self.target, True
@@ -504,6 +500,15 @@ class ResultsWriter:
             self.f.close()
         except (OSError, RuntimeError):
             pass
+
+    def _broken_by(self, exc):
+        """The write failure of `exc` (_write_failure; None for any other error), after which the
+        writer stops: recorded as `broken` and the file silenced."""
+        failure = _write_failure(exc)
+        if failure is not None:
+            self.broken = failure
+            self._silence()
+        return failure
 
     def _silence(self):
         """After a write error: point the file's descriptor at /dev/null, so that nothing more
