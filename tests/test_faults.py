@@ -114,19 +114,22 @@ def test_full_disk_stops_at_once_keeps_steps_and_restarts_bitwise(ref, tmp_path)
 @pytest.mark.parametrize("where", ["dataset-write", "file-flush"])
 def test_full_disk_injected_enospc(ref, tmp_path, monkeypatch, capsys, where):
     """The same at the h5py layer (no tmpfs needed): ENOSPC after 200 dataset writes (h5py
-    raises OSError) or after 30 file flushes (h5py raises RuntimeError, which a tmpfs of 104 kB
+    raises OSError, from Dataset.__setitem__ or from the low-level write the step log uses,
+    results._put) or after 30 file flushes (h5py raises RuntimeError, which a tmpfs of 104 kB
     hit: the run then crashed at exit) stops the run with exit 3 and one line; the restart
     without the fault is bitwise."""
     import errno
 
     import h5py
 
+    from gelkernels.io import results as results_module
+
     res = tmp_path / "r.h5"
     cls, name, limit = (h5py.Dataset, "__setitem__", 200) if where == "dataset-write" else (h5py.File, "flush", 30)
-    real, count = getattr(cls, name), [0]
+    real, real_put, count = getattr(cls, name), results_module._put, [0]
 
-    def full(self, *args):
-        """The h5py call, failing as h5py does on a full disk after `limit` calls."""
+    def counted(f, *args):
+        """Call f, failing as h5py does on a full disk after `limit` counted calls."""
         count[0] += 1
         if count[0] > limit and where == "dataset-write":
             raise OSError(errno.ENOSPC, "Can't write data (file write failed: errno = 28, error message = "
@@ -135,13 +138,24 @@ def test_full_disk_injected_enospc(ref, tmp_path, monkeypatch, capsys, where):
             raise RuntimeError("Unable to synchronously flush file (file write failed: time = now, filename = "
                                "'r.h5', file descriptor = 4, errno = 28, error message = 'No space left on device', "
                                "buf = 0x1, total write size = 346, bytes this sub-write = 346, offset = 102400)")
-        return real(self, *args)
+        return f(*args)
+
+    def full(self, *args):
+        """The h5py call, counted."""
+        return counted(real, self, *args)
+
+    def put(*args):
+        """results._put (the same HDF5 write as Dataset.__setitem__ underneath), counted."""
+        return counted(real_put, *args)
 
     monkeypatch.setattr(cls, name, full)
+    if where == "dataset-write":
+        monkeypatch.setattr(results_module, "_put", put)
     assert main(["run", str(SMALL), "--results", str(res), *BASE]) == 3
     err = [ln for ln in capsys.readouterr().err.strip().splitlines() if "CUDA" not in ln]
     assert len(err) == 1 and "No space left on device" in err[0] and "finished steps kept" in err[0], err
     monkeypatch.setattr(cls, name, real)
+    monkeypatch.setattr(results_module, "_put", real_put)
     with Results(res) as c:
         c.verify()
         assert not c.completed and 5 < c.n_steps < 151

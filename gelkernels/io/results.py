@@ -227,10 +227,23 @@ class _Group:
         return self.group.attrs
 
 
+def _put(ds, start, rows):
+    """Write `rows` (leading axis the rows; a single row without it) into dataset `ds` from row
+    `start`, through h5py's low-level write: the same conversion to the dataset's dtype and the
+    same HDF5 write as ``ds[start:start + n] = rows``, without h5py's selection machinery
+    (0.15 of its 0.23 ms per write: the step log's 16 writes per step)."""
+    a = np.asarray(rows, dtype=ds.dtype)
+    a = np.ascontiguousarray(a.reshape((-1,) + ds.shape[1:]))
+    space = ds.id.get_space()
+    space.select_hyperslab((start,) + (0,) * (a.ndim - 1), a.shape)
+    ds.id.write(h5py.h5s.create_simple(a.shape), space, a)
+
+
 def _grow(ds, row):
+    """Append one row to an extensible dataset."""
     n = ds.shape[0]
     ds.resize(n + 1, axis=0)
-    ds[n] = row
+    _put(ds, n, row)
 
 
 class ResultsWriter:
@@ -404,7 +417,7 @@ class ResultsWriter:
             past_phi[:n_past] = s.past_phi
             slot += [past_phi, np.array([n_past, *s.past_dt, *[0.0] * (2 - n_past), s.step_influx], dtype="f8")]
         for name, a in zip(_slot_names(self.f["checkpoint"]), slot):
-            d[f"checkpoint/{name}"][k] = a
+            _put(d[f"checkpoint/{name}"], k, a)
         d["checkpoint/digest"][k] = _checkpoint_digest(*slot).encode()
         f.flush()
         self.slot = 1 - k
@@ -433,7 +446,7 @@ class ResultsWriter:
         rows = np.column_stack([log.residuals, np.asarray(log.field_residuals)])
         n = res.shape[0]
         res.resize(n + rows.shape[0], axis=0)
-        res[n:] = rows
+        _put(res, n, rows)
 
     def static_step(self, res):
         """Append the last step of a StaticResult or a ContinuationResult (arc-length steps:
