@@ -164,6 +164,7 @@ class TaichiBackend:
     def __init__(self, device="cpu", threads=None):
         _init(device, threads)
         self.device = device
+        self._cupy = _cupy() if device == "cuda" else None
         self.version = ti.__version__ if isinstance(ti.__version__, str) else ".".join(map(str, ti.__version__))
 
     def array(self, a):
@@ -188,8 +189,16 @@ class TaichiBackend:
         return arr
 
     def assign(self, arr, a):
+        """Copy host values `a` into `arr`: on CUDA with CuPy one host-to-device copy into the
+        float64 ndarray's memory (after Taichi's launches in flight), else Taichi's from_numpy,
+        a launch of its own copy kernel through Taichi's Python launch path (docs/performance.md,
+        "The end of a process, ...": 2.4 of them per seed 9.1 assembly on taichi:cuda)."""
         if isinstance(arr, np.ndarray):
             np.copyto(arr, np.reshape(a, arr.shape))
+        elif self._cupy is not None and arr.dtype == ti.f64:
+            view = self.device_view(arr)
+            view.set(np.ascontiguousarray(a, dtype=np.float64).reshape(-1))
+            self._cupy.cuda.get_current_stream().synchronize()
         else:
             arr.from_numpy(np.ascontiguousarray(a, dtype=np.float64))
 
@@ -197,7 +206,13 @@ class TaichiBackend:
         arr.fill(0.0)
 
     def numpy(self, arr):
-        return arr.copy() if isinstance(arr, np.ndarray) else arr.to_numpy()
+        """A host copy of `arr` (on CUDA with CuPy one device-to-host copy of a float64 ndarray,
+        as `assign`)."""
+        if isinstance(arr, np.ndarray):
+            return arr.copy()
+        if self._cupy is not None and arr.dtype == ti.f64:
+            return self.device_view(arr).get().reshape(arr.shape)
+        return arr.to_numpy()
 
     def device_view(self, arr):
         """A CuPy array over the memory of a float64 ndarray on CUDA, without a copy (Taichi 1.7
@@ -241,6 +256,15 @@ class TaichiBackend:
         if _STATE["arch"] is not None:
             ti.lang.impl.get_runtime().clear()
             _STATE["arch"] = None
+
+
+def _cupy():
+    """CuPy where it imports (the host-device copies of TaichiBackend.assign/numpy), else None."""
+    try:
+        import cupy
+    except ImportError:
+        return None
+    return cupy
 
 
 _SCALARS = (int, float, np.integer, np.floating)
