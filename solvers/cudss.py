@@ -46,7 +46,7 @@ import scipy.sparse.linalg as spla
 
 from gelkernels.model.constraints import host_values
 
-from .linear import LinearSolverError
+from .linear import LinearSolverError, pattern_rows_diagonal
 
 
 class CuDSSUnavailable(RuntimeError):
@@ -396,14 +396,9 @@ class CuDSSSolver:
             raise ValueError(f"cudss: the tangent is not square ({K.shape})")
         new = not self._same_pattern(indices, indptr)
         if new:
-            rows = np.repeat(np.arange(n, dtype=np.int32), np.diff(host_values(indptr)))
-            cols = host_values(indices)
-            diag = np.full(n, -1, dtype=np.int64)
-            on = rows == cols
-            diag[rows[on]] = np.nonzero(on)[0]
-            self._rows, self._diag = xp.asarray(rows), xp.asarray(diag)
-            self._has_diag = xp.asarray(diag >= 0)
-        dd = xp.abs(xp.where(self._has_diag, data[xp.maximum(self._diag, 0)], 0.0))
+            rows, diag, has_diag = pattern_rows_diagonal(host_values(indptr), host_values(indices), n)
+            self._rows, self._diag, self._has_diag = xp.asarray(rows), xp.asarray(diag), xp.asarray(has_diag)
+        dd = xp.abs(xp.where(self._has_diag, data[self._diag], 0.0))
         if not bool(xp.all(xp.isfinite(dd))):
             raise LinearSolverError("cudss: non-finite entries on the tangent's diagonal")
         d = 1.0 / xp.sqrt(xp.where(dd > 0, dd, 1.0))        # zero rows (multipliers) unscaled

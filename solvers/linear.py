@@ -101,8 +101,7 @@ class DirectSolver:
 
     def solve(self, K, b, near_nullspace=None):
         K = sp.csr_matrix(K)
-        perm, bounds = self._blocks(K)
-        layout = self._pattern[4]
+        perm, bounds, layout = self._blocks(K)
         diag = np.abs(K.diagonal() if layout is None else layout.diagonal(K.data))
         if not np.all(np.isfinite(diag)):
             raise LinearSolverError("direct solver: non-finite entries on the tangent's diagonal")
@@ -159,11 +158,11 @@ class DirectSolver:
         return self._last_pivots
 
     def _blocks(self, K):
-        """(permutation making the blocks contiguous or None, chunk bounds) of K's pattern; the
-        pattern's _Layout where it is one block in canonical form (sorted, no duplicates)."""
+        """(permutation making the blocks contiguous or None, chunk bounds, the pattern's _Layout
+        where it is one block in canonical form (sorted, no duplicates), else None) of K's pattern."""
         p = self._pattern
         if p is not None and np.array_equal(p[0], K.indptr) and np.array_equal(p[1], K.indices):
-            return p[2], p[3]
+            return p[2:]
         perm, bounds = None, np.array([0, K.shape[0]])
         if self.threads > 1:
             n_comp, labels = csgraph.connected_components(K, directed=False)
@@ -178,7 +177,7 @@ class DirectSolver:
         self.stats["blocks"] = len(bounds) - 1
         layout = _Layout(K) if len(bounds) == 2 and K.has_canonical_format else None
         self._pattern = (K.indptr.copy(), K.indices.copy(), perm, bounds, layout)
-        return perm, bounds
+        return perm, bounds, layout
 
 
 def _unscaled(x, perm):
@@ -191,6 +190,19 @@ def _unscaled(x, perm):
     return x
 
 
+def pattern_rows_diagonal(indptr, indices, n):
+    """(row of each stored entry, position of each row's diagonal entry (0 where it has none),
+    whether it has one) of an n x n CSR pattern given on the host: the diagonal scaling of
+    DirectSolver (_Layout) and CuDSSSolver."""
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    on = rows == indices
+    diag = np.zeros(n, dtype=np.int64)
+    diag[rows[on]] = np.nonzero(on)[0]
+    has_diag = np.zeros(n, dtype=bool)
+    has_diag[rows[on]] = True
+    return rows, diag, has_diag
+
+
 class _Layout:
     """What DirectSolver.solve needs of a one-block pattern in canonical form, made once per
     pattern: each entry's row, the diagonal's entries, and the pattern without the explicit
@@ -200,14 +212,8 @@ class _Layout:
     of a process, Taichi's front end, the rest of a warm run")."""
 
     def __init__(self, K):
-        n = K.shape[0]
         self.shape = K.shape
-        self.rows = np.repeat(np.arange(n), np.diff(K.indptr))
-        on = self.rows == K.indices
-        self.diag = np.zeros(n, dtype=np.int64)
-        self.diag[self.rows[on]] = np.nonzero(on)[0]
-        self.has_diag = np.zeros(n, dtype=bool)
-        self.has_diag[self.rows[on]] = True
+        self.rows, self.diag, self.has_diag = pattern_rows_diagonal(K.indptr, K.indices, K.shape[0])
         self.mask = self.indptr = self.indices = None
 
     def diagonal(self, data):

@@ -123,7 +123,7 @@ class WarpBackend:
         on first use), with the scalar arguments of `args` set where they differ from the values
         it holds (most of an assembly's scalars, lam0 and the schedule's, never change; Warp packs
         a scalar through ctypes at every set)."""
-        cmd = recorded(cache, _launch_key(kernel, dim, args), lambda: _Recorded(kernel, dim, args, self._wdev))
+        cmd = recorded(cache, _launch_key(kernel, dim, args), lambda: _RecordedLaunch(kernel, dim, args, self._wdev))
         cmd.set_scalars(args)
         return cmd.cmd
 
@@ -138,8 +138,9 @@ class WarpBackend:
             _POOL["pool"], _POOL["workers"] = None, 0
 
 
-class _Recorded:
-    """A recorded Warp launch (wp.launch(record_cmd=True)) and the scalar arguments it holds."""
+class _RecordedLaunch:
+    """A recorded Warp launch (wp.launch(record_cmd=True)) and the scalar arguments it holds (the
+    counterpart of the Taichi backend's _RecordedLaunch)."""
 
     def __init__(self, kernel, dim, args, device):
         self.cmd = wp.launch(kernel, dim=dim, inputs=args, device=device, record_cmd=True)
